@@ -1,0 +1,48 @@
+cmake_minimum_required(VERSION 3.18)
+project(hybridvk LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Vulkan REQUIRED)
+find_program(GLSLANG_VALIDATOR glslangValidator REQUIRED)
+
+# glsl/*.{vert,frag,comp} -> SPIR-V as C arrays in generated headers, embedded in the library.
+set(SHADERS raster.vert raster.frag primary.comp shadow.comp composite.comp)
+file(GLOB GLSL_COMMON ${CMAKE_SOURCE_DIR}/glsl/common/*.glsl)
+set(SPIRV_HEADERS)
+foreach(shader ${SHADERS})
+  string(REPLACE "." "_" var ${shader})
+  set(header ${CMAKE_BINARY_DIR}/spirv/${var}.h)
+  add_custom_command(
+    OUTPUT ${header}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/spirv
+    COMMAND ${GLSLANG_VALIDATOR} -V --target-env vulkan1.1 -I${CMAKE_SOURCE_DIR}/glsl/common
+            --vn ${var} -o ${header} ${CMAKE_SOURCE_DIR}/glsl/${shader}
+    DEPENDS ${CMAKE_SOURCE_DIR}/glsl/${shader} ${GLSL_COMMON}
+    COMMENT "glslangValidator ${shader}"
+    VERBATIM)
+  list(APPEND SPIRV_HEADERS ${header})
+endforeach()
+
+option(HVK_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+add_library(hybridvk SHARED
+  native/api.cpp native/buffers.cpp native/check.cpp native/context.cpp
+  native/passes.cpp native/pipelines.cpp native/shaders.cpp ${SPIRV_HEADERS})
+target_include_directories(hybridvk PRIVATE native native/include ${CMAKE_BINARY_DIR}/spirv)
+target_link_libraries(hybridvk PRIVATE Vulkan::Vulkan)
+target_compile_options(hybridvk PRIVATE -Wall -Wextra -Wpedantic -Wno-missing-field-initializers)
+set_target_properties(hybridvk PROPERTIES CXX_VISIBILITY_PRESET hidden)
+target_compile_definitions(hybridvk PRIVATE HVK_BUILD)
+if(HVK_SANITIZE)
+  target_compile_options(hybridvk PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer)
+  target_link_options(hybridvk PRIVATE -fsanitize=address,undefined)
+endif()
+
+if(SKBUILD)
+  install(TARGETS hybridvk LIBRARY DESTINATION hybrid_vk)
+endif()

@@ -1,0 +1,43 @@
+# Two commands do everything on a fresh Debian 12 machine:
+#   make bench   - install what is missing, build, run the thesis sweep on lavapipe
+#   make test    - install what is missing, build, run the test suite (validation layer on)
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+SOURCES := $(shell find native glsl hybrid_vk -type f -not -path '*/__pycache__/*') CMakeLists.txt pyproject.toml
+
+.PHONY: setup bench bench-thesis test lint format clean
+
+setup: $(STAMP)
+
+$(STAMP): $(SOURCES) scripts/install-system-deps.sh
+	./scripts/install-system-deps.sh
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q '.[dev]'
+	touch $@
+
+bench: setup
+	$(VENV)/bin/hybridvk bench --res 640x480 --steps 5 --out results
+
+# The committed replication sweep: all five thesis resolutions, both thesis modes.
+bench-thesis: setup
+	$(VENV)/bin/hybridvk bench --res thesis --steps 5 --accel none,spheres --frames 5 --warmup 1 --out results
+
+test: setup
+	$(VENV)/bin/pytest -q
+
+lint: setup
+	$(VENV)/bin/ruff check hybrid_vk tests
+	$(VENV)/bin/ruff format --check hybrid_vk tests
+	$(VENV)/bin/mypy
+	clang-format --dry-run -Werror native/*.cpp native/*.hpp native/include/*.h
+
+format: setup
+	$(VENV)/bin/ruff format hybrid_vk tests
+	$(VENV)/bin/ruff check --fix hybrid_vk tests
+	clang-format -i native/*.cpp native/*.hpp native/include/*.h
+
+clean:
+	rm -rf build $(VENV)

@@ -1,0 +1,36 @@
+// One binding table shared by every pass (set 0). Mirrored by native/layouts.hpp; any change here
+// must change there too (static_asserts check sizes, the binding numbers are listed in both).
+#ifndef HVK_BINDINGS_GLSL
+#define HVK_BINDINGS_GLSL
+
+// std140 == std430 here: every member is a 16-byte vec4/uvec4 or a mat4.
+struct FrameParams {
+    mat4 view_proj;     // world -> Vulkan clip space (y down, z in [0,1])
+    vec4 eye;           // xyz camera position
+    vec4 cam_right;     // xyz: right * tan(fov_y/2) * aspect
+    vec4 cam_up;        // xyz: up * tan(fov_y/2)
+    vec4 cam_forward;   // xyz: unit view direction
+    vec4 light;         // xyz centre, w radius of the spherical light
+    vec4 shading;       // x ambient, y diffuse, z specular weight, w shininess
+    uvec4 dims;         // x width, y height, z seed, w triangle count
+    uvec4 counts;       // x object count
+    vec4 ray;           // x shadow-ray origin offset along the normal (world units)
+};
+
+// Shadow-ray triangle record, 48 bytes: the ray test needs nothing but these.
+//   [0] v0.xyz, w unused   [1] e1 = v1 - v0   [2] e2 = v2 - v0
+// Edges are precomputed on the host because Moller-Trumbore only ever uses v0, e1, e2.
+// Object record, 32 bytes: [0] bounding sphere (xyz centre, w radius), [1] x first triangle, y count.
+struct Object {
+    vec4 sphere;
+    uvec4 range;
+};
+
+layout(set = 0, binding = 0, std140) uniform Frame { FrameParams frame; };
+layout(set = 0, binding = 3, std430) readonly buffer Triangles { vec4 tri[]; };
+layout(set = 0, binding = 4, std430) readonly buffer Objects { Object objects[]; };
+layout(set = 0, binding = 6, std430) buffer TestCounts { uint test_count[]; };
+// Per-triangle shading record (primary-ray pass only): [0] geometric normal, [1] albedo.
+layout(set = 0, binding = 7, std430) readonly buffer TriShading { vec4 tri_shading[]; };
+
+#endif

@@ -1,0 +1,16 @@
+#ifndef HVK_SHADING_GLSL
+#define HVK_SHADING_GLSL
+// Phong from a point light at the sphere light's centre. Returns the full colour; the ambient
+// part alone goes to its own G-buffer target because the composite needs it (Listing 6).
+vec3 phong(vec3 p, vec3 n, vec3 albedo) {
+    vec3 l = normalize(frame.light.xyz - p);
+    vec3 v = normalize(frame.eye.xyz - p);
+    float diffuse = max(dot(n, l), 0.0);
+    vec3 r = reflect(-l, n);
+    float specular = diffuse > 0.0 ? pow(max(dot(r, v), 0.0), frame.shading.w) : 0.0;
+    return frame.shading.x * albedo + frame.shading.y * diffuse * albedo + vec3(frame.shading.z * specular);
+}
+
+// Face the normal toward the viewer, so user meshes with any winding shade and offset correctly.
+vec3 facing_normal(vec3 n, vec3 p) { return dot(n, frame.eye.xyz - p) < 0.0 ? -n : n; }
+#endif

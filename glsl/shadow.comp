@@ -1,0 +1,36 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Shadow pass: SPP rays per pixel from the surface point to random points in the light's ball;
+// the shadow factor is the fraction blocked. Reads the G-buffer and triangle positions only.
+layout(local_size_x = 8, local_size_y = 8) in;
+layout(constant_id = 0) const uint SPP = 3u;
+layout(constant_id = 1) const uint ACCEL = 0u;
+layout(constant_id = 2) const bool COUNT_TESTS = false;  // per-pixel triangle-test counts
+#include "bindings.glsl"
+#include "rng.glsl"
+#include "intersect.glsl"
+#include "trace.glsl"
+layout(set = 0, binding = 1, rgba32f) uniform readonly image2D g_position;
+layout(set = 0, binding = 2, rgba32f) uniform readonly image2D g_normal;
+layout(set = 0, binding = 5, r32f) uniform writeonly image2D shadow_factor;
+void main() {
+    uvec2 px = gl_GlobalInvocationID.xy;
+    if (px.x >= frame.dims.x || px.y >= frame.dims.y) return;
+    ivec2 ip = ivec2(px);
+    vec4 pos = imageLoad(g_position, ip);
+    uint tests = 0u;
+    float blocked = 0.0;
+    if (pos.w != 0.0) {  // no surface, no rays
+        vec3 o = pos.xyz + frame.ray.x * imageLoad(g_normal, ip).xyz;
+        for (uint s = 0u; s < SPP; ++s) {
+            vec3 u = unit_floats(pcg4d(uvec4(px, s, frame.dims.z)));
+            vec3 d = sample_ball(u, frame.light.xyz, frame.light.w) - o;
+            float tmax = 1.0;  // the segment ends at its light point
+            uint hit;
+            if (trace(o, d, true, tmax, hit, tests)) blocked += 1.0;
+        }
+        blocked /= float(SPP);
+    }
+    imageStore(shadow_factor, ip, vec4(blocked));
+    if (COUNT_TESTS) test_count[px.y * frame.dims.x + px.x] = tests;
+}

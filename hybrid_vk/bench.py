@@ -1,0 +1,147 @@
+"""The sweep behind `hybridvk bench`: for each scene, resolution and mode, render warm-up frames,
+then timed frames, and reduce them to one row of statistics."""
+
+from __future__ import annotations
+
+import datetime
+import os
+import subprocess
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .native import DeviceInfo, Renderer
+from .scene import Scene, frame_config
+
+# One CSV row per (resolution, step, accel), columns in this order.
+CSV_COLUMNS = [
+    "device", "driver", "width", "height", "step", "scene", "triangles", "accel", "primary", "spp", "seed",
+    "frames", "warmup", "fps", "frame_ms", "frame_ms_p5", "frame_ms_p95", "raster_ms", "shadow_ms",
+    "composite_ms", "gpu_ms", "shadow_rays", "mrays_per_s", "ray_triangle_tests", "gtests_per_s",
+    "pipeline_ms", "first_frame_ms", "upload_ms", "commit", "date",
+]  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    resolutions: list[tuple[int, int]]
+    accels: list[str]
+    primary: str = "raster"
+    spp: int = 3
+    frames: int = 20
+    warmup: int = 3
+    seed: int = 1
+
+
+def source_commit() -> str:
+    """The git commit of the source tree this package was built from, or HYBRIDVK_COMMIT."""
+    if os.environ.get("HYBRIDVK_COMMIT"):
+        return os.environ["HYBRIDVK_COMMIT"]
+    for root in (Path.cwd(), Path(__file__).resolve().parent.parent):
+        try:
+            head = subprocess.run(
+                ["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, check=True
+            ).stdout.strip()
+            dirty = subprocess.run(
+                ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout.strip()
+            return head + ("-dirty" if dirty else "")
+        except (OSError, subprocess.CalledProcessError):
+            continue
+    return "unknown"
+
+
+def utc_now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def run_case(
+    renderer: Renderer,
+    scene: Scene,
+    *,
+    step: int,
+    width: int,
+    height: int,
+    accel: str,
+    spec: SweepSpec,
+    upload_ms: float,
+    stamp: dict[str, str],
+) -> dict[str, object]:
+    cfg = frame_config(scene, width, height, spp=spec.spp, accel=accel, primary=spec.primary, seed=spec.seed)
+    pipeline_ms = renderer.configure(cfg)
+    first_frame_ms = float("nan")
+    if spec.warmup > 0:
+        # lavapipe compiles shader variants at first use: the first frame shows that cost.
+        first_frame_ms = float(renderer.render(1).wall_ms[0])
+        if spec.warmup > 1:
+            renderer.render(spec.warmup - 1)
+    t = renderer.render(spec.frames)
+    tests, rays = renderer.count_tests()  # an extra, untimed shadow pass in its counting variant
+    frame_ms = float(np.median(t.wall_ms))
+    shadow_ms = float(np.median(t.shadow_ms))
+    dev: DeviceInfo = renderer.device
+    return {
+        "device": dev.name,
+        "driver": dev.driver,
+        "width": width,
+        "height": height,
+        "step": step,
+        "scene": scene.name,
+        "triangles": scene.triangle_count,
+        "accel": accel,
+        "primary": spec.primary,
+        "spp": spec.spp,
+        "seed": spec.seed,
+        "frames": spec.frames,
+        "warmup": spec.warmup,
+        "fps": 1000.0 / frame_ms,
+        "frame_ms": frame_ms,
+        "frame_ms_p5": float(np.percentile(t.wall_ms, 5)),
+        "frame_ms_p95": float(np.percentile(t.wall_ms, 95)),
+        "raster_ms": float(np.median(t.raster_ms)),
+        "shadow_ms": shadow_ms,
+        "composite_ms": float(np.median(t.composite_ms)),
+        "gpu_ms": float(np.median(t.gpu_ms)),
+        "shadow_rays": rays,
+        "mrays_per_s": rays / (shadow_ms * 1e3) if shadow_ms > 0 else float("nan"),
+        "ray_triangle_tests": tests,
+        "gtests_per_s": tests / (shadow_ms * 1e6) if shadow_ms > 0 else float("nan"),
+        "pipeline_ms": pipeline_ms,
+        "first_frame_ms": first_frame_ms,
+        "upload_ms": upload_ms,
+        **stamp,
+    }
+
+
+def run_sweep(
+    renderer: Renderer,
+    scenes: Iterable[tuple[int, Callable[[], Scene]]],
+    spec: SweepSpec,
+    on_case: Callable[[str], None] | None = None,
+    on_done: Callable[[], None] | None = None,
+) -> list[dict[str, object]]:
+    """Scenes are (step, factory) pairs, built and uploaded once each, then swept over
+    resolutions x accel modes."""
+    stamp = {"commit": source_commit(), "date": utc_now()}
+    rows: list[dict[str, object]] = []
+    for step, make_scene in scenes:
+        scene = make_scene()
+        upload_ms = renderer.set_scene(
+            scene.triangles(), scene.face_normals(), scene.albedo, scene.object_spheres(), scene.object_ranges
+        )
+        for width, height in spec.resolutions:
+            for accel in spec.accels:
+                if on_case:
+                    on_case(f"{scene.name} {width}x{height} {accel}")
+                rows.append(
+                    run_case(renderer, scene, step=step, width=width, height=height, accel=accel, spec=spec,
+                             upload_ms=upload_ms, stamp=stamp)
+                )  # fmt: skip
+                if on_done:
+                    on_done()
+    return rows

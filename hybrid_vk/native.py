@@ -1,0 +1,387 @@
+"""ctypes binding of the native host (native/include/hybridvk.h).
+
+The library is found beside this package (``HYBRIDVK_LIB`` overrides); every function gets its
+``argtypes``/``restype``; every failing status becomes a :class:`NativeError` carrying the native
+message. Arrays cross the boundary as contiguous numpy arrays.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+HVK_OK = 0
+HVK_ERROR_VULKAN = 1
+HVK_ERROR_INVALID_ARGUMENT = 2
+HVK_ERROR_OUT_OF_MEMORY = 3
+HVK_ERROR_UNSUPPORTED = 4
+
+ACCEL_MODES = {"none": 0, "spheres": 1}
+PRIMARY_MODES = {"raster": 0, "ray": 1}
+DEVICE_TYPES = {0: "other", 1: "integrated-gpu", 2: "discrete-gpu", 3: "virtual-gpu", 4: "cpu"}
+
+
+class NativeError(RuntimeError):
+    """A native call failed; ``status`` is the HVK_* code, the message names the failing call."""
+
+    def __init__(self, status: int, message: str) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+class _DeviceInfo(ctypes.Structure):
+    _fields_ = [
+        ("device_name", ctypes.c_char * 256),
+        ("driver_name", ctypes.c_char * 256),
+        ("driver_info", ctypes.c_char * 256),
+        ("api_version", ctypes.c_uint32),
+        ("driver_version", ctypes.c_uint32),
+        ("vendor_id", ctypes.c_uint32),
+        ("device_id", ctypes.c_uint32),
+        ("device_type", ctypes.c_uint32),
+        ("max_image_dimension_2d", ctypes.c_uint32),
+        ("max_storage_buffer_range", ctypes.c_uint32),
+        ("max_compute_work_group_invocations", ctypes.c_uint32),
+        ("subgroup_size", ctypes.c_uint32),
+        ("timestamp_valid_bits", ctypes.c_uint32),
+        ("timestamp_period_ns", ctypes.c_float),
+        ("reserved", ctypes.c_uint32),
+        ("max_memory_allocation_size", ctypes.c_uint64),
+        ("device_local_heap_bytes", ctypes.c_uint64),
+    ]
+
+
+class _Config(ctypes.Structure):
+    _fields_ = [
+        ("width", ctypes.c_uint32),
+        ("height", ctypes.c_uint32),
+        ("spp", ctypes.c_uint32),
+        ("accel", ctypes.c_uint32),
+        ("primary", ctypes.c_uint32),
+        ("seed", ctypes.c_uint32),
+        ("eye", ctypes.c_float * 3),
+        ("target", ctypes.c_float * 3),
+        ("up", ctypes.c_float * 3),
+        ("fov_y_deg", ctypes.c_float),
+        ("z_near", ctypes.c_float),
+        ("z_far", ctypes.c_float),
+        ("light_center", ctypes.c_float * 3),
+        ("light_radius", ctypes.c_float),
+        ("shadow_offset", ctypes.c_float),
+        ("ambient", ctypes.c_float),
+        ("diffuse", ctypes.c_float),
+        ("specular", ctypes.c_float),
+        ("shininess", ctypes.c_float),
+    ]
+
+
+class _FrameTiming(ctypes.Structure):
+    _fields_ = [
+        ("raster_ms", ctypes.c_double),
+        ("shadow_ms", ctypes.c_double),
+        ("composite_ms", ctypes.c_double),
+        ("gpu_ms", ctypes.c_double),
+        ("wall_ms", ctypes.c_double),
+    ]
+
+
+@dataclass(frozen=True)
+class DeviceInfo:
+    index: int
+    name: str
+    driver_name: str
+    driver_info: str
+    api_version: str
+    device_type: str
+    max_image_dimension_2d: int
+    max_storage_buffer_range: int
+    max_compute_work_group_invocations: int
+    subgroup_size: int
+    timestamp_valid_bits: int
+    timestamp_period_ns: float
+    max_memory_allocation_size: int
+    device_local_heap_bytes: int
+
+    @property
+    def driver(self) -> str:
+        return f"{self.driver_name} {self.driver_info}".strip()
+
+
+@dataclass(frozen=True)
+class FrameConfig:
+    """One configuration of the frame: resolution, shadow sampling, modes, camera and light."""
+
+    width: int
+    height: int
+    spp: int
+    accel: str
+    primary: str
+    seed: int
+    eye: tuple[float, float, float]
+    target: tuple[float, float, float]
+    up: tuple[float, float, float]
+    fov_y_deg: float
+    z_near: float
+    z_far: float
+    light_center: tuple[float, float, float]
+    light_radius: float
+    shadow_offset: float
+    ambient: float = 0.15
+    diffuse: float = 0.75
+    specular: float = 0.25
+    shininess: float = 32.0
+
+
+_TIMING_FIELDS = [field[0] for field in _FrameTiming._fields_]
+
+_F32P = ctypes.POINTER(ctypes.c_float)
+_U32P = ctypes.POINTER(ctypes.c_uint32)
+_U64P = ctypes.POINTER(ctypes.c_uint64)
+_F64P = ctypes.POINTER(ctypes.c_double)
+
+
+def library_path() -> Path:
+    override = os.environ.get("HYBRIDVK_LIB")
+    if override:
+        return Path(override)
+    return Path(__file__).with_name("libhybridvk.so")
+
+
+_lib: ctypes.CDLL | None = None
+
+
+def _load() -> ctypes.CDLL:
+    global _lib  # noqa: PLW0603 - the loaded library is process-wide by nature, like the loader
+    if _lib is not None:
+        return _lib
+    path = library_path()
+    if not path.exists():
+        raise NativeError(
+            HVK_ERROR_UNSUPPORTED,
+            f"native library not found at {path}; build it with `pip install .` (or set HYBRIDVK_LIB)",
+        )
+    lib = ctypes.CDLL(str(path))
+    c_int, c_u32, c_i32, vp = ctypes.c_int, ctypes.c_uint32, ctypes.c_int32, ctypes.c_void_p
+    signatures: dict[str, tuple[list[object], object]] = {
+        "hvk_last_error": ([], ctypes.c_char_p),
+        "hvk_list_devices": ([ctypes.POINTER(_DeviceInfo), c_u32, _U32P], c_int),
+        "hvk_create": ([c_i32, c_i32, ctypes.POINTER(vp)], c_int),
+        "hvk_destroy": ([vp], None),
+        "hvk_device_info_get": ([vp, ctypes.POINTER(_DeviceInfo)], c_int),
+        "hvk_validation_messages": ([vp, ctypes.c_char_p, ctypes.c_size_t], c_u32),
+        "hvk_set_scene": ([vp, _F32P, _F32P, _F32P, c_u32, _F32P, _U32P, c_u32, _F64P], c_int),
+        "hvk_configure": ([vp, ctypes.POINTER(_Config), _F64P], c_int),
+        "hvk_render": ([vp, c_u32, ctypes.POINTER(_FrameTiming)], c_int),
+        "hvk_count_tests": ([vp, _U64P, _U64P], c_int),
+        "hvk_read_shadow": ([vp, _F32P], c_int),
+        "hvk_read_gbuffer": ([vp, _F32P, _F32P], c_int),
+        "hvk_read_final": ([vp, ctypes.POINTER(ctypes.c_uint8)], c_int),
+    }
+    for name, (argtypes, restype) in signatures.items():
+        fn = getattr(lib, name)
+        fn.argtypes = argtypes
+        fn.restype = restype
+    _lib = lib
+    return lib
+
+
+def _check(status: int) -> None:
+    if status != HVK_OK:
+        message = _load().hvk_last_error().decode("utf-8", "replace")
+        raise NativeError(status, message or f"native call failed with status {status}")
+
+
+def _ptr(a: npt.NDArray[np.generic], ctype: type) -> object:
+    return a.ctypes.data_as(ctypes.POINTER(ctype))
+
+
+def _describe(index: int, d: _DeviceInfo) -> DeviceInfo:
+    v = d.api_version
+    return DeviceInfo(
+        index=index,
+        name=d.device_name.decode(),
+        driver_name=d.driver_name.decode(),
+        driver_info=d.driver_info.decode(),
+        api_version=f"{v >> 22}.{(v >> 12) & 0x3FF}.{v & 0xFFF}",
+        device_type=DEVICE_TYPES.get(d.device_type, "other"),
+        max_image_dimension_2d=d.max_image_dimension_2d,
+        max_storage_buffer_range=d.max_storage_buffer_range,
+        max_compute_work_group_invocations=d.max_compute_work_group_invocations,
+        subgroup_size=d.subgroup_size,
+        timestamp_valid_bits=d.timestamp_valid_bits,
+        timestamp_period_ns=d.timestamp_period_ns,
+        max_memory_allocation_size=d.max_memory_allocation_size,
+        device_local_heap_bytes=d.device_local_heap_bytes,
+    )
+
+
+def list_devices() -> list[DeviceInfo]:
+    lib = _load()
+    count = ctypes.c_uint32(0)
+    _check(lib.hvk_list_devices(None, 0, ctypes.byref(count)))
+    infos = (_DeviceInfo * max(count.value, 1))()
+    _check(lib.hvk_list_devices(infos, count.value, ctypes.byref(count)))
+    return [_describe(i, infos[i]) for i in range(count.value)]
+
+
+def resolve_device(selector: str | None) -> int:
+    """Device index for a selector: None/"" (default choice), an index, or a name substring."""
+    if selector is None or selector == "":
+        return -1
+    devices = list_devices()
+    if selector.isdigit():
+        index = int(selector)
+        if index >= len(devices):
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"device index {index} out of range ({len(devices)} devices)")
+        return index
+    for d in devices:
+        if selector.lower() in d.name.lower() or selector.lower() in d.driver_name.lower():
+            return d.index
+    names = ", ".join(f"{d.index}: {d.name}" for d in devices)
+    raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"no device matches {selector!r} (have {names})")
+
+
+@dataclass(frozen=True)
+class FrameTimings:
+    """Per-frame times in milliseconds, one entry per timed frame."""
+
+    raster_ms: npt.NDArray[np.float64]
+    shadow_ms: npt.NDArray[np.float64]
+    composite_ms: npt.NDArray[np.float64]
+    gpu_ms: npt.NDArray[np.float64]
+    wall_ms: npt.NDArray[np.float64]
+
+
+class Renderer:
+    """One Vulkan device with a scene and a frame configuration. Use as a context manager."""
+
+    def __init__(self, device: int = -1, validation: int = 0) -> None:
+        lib = _load()
+        handle = ctypes.c_void_p()
+        _check(lib.hvk_create(device, validation, ctypes.byref(handle)))
+        self._lib = lib
+        self._handle: ctypes.c_void_p | None = handle
+        info = _DeviceInfo()
+        _check(lib.hvk_device_info_get(handle, ctypes.byref(info)))
+        self.device = _describe(device, info)
+        self._config: FrameConfig | None = None
+
+    def close(self) -> None:
+        if self._handle is not None:
+            self._lib.hvk_destroy(self._handle)
+            self._handle = None
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        self.close()
+
+    @property
+    def _h(self) -> ctypes.c_void_p:
+        if self._handle is None:
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, "renderer is closed")
+        return self._handle
+
+    def validation_messages(self) -> tuple[int, str]:
+        buf = ctypes.create_string_buffer(4096)
+        n = self._lib.hvk_validation_messages(self._h, buf, len(buf))
+        return int(n), buf.value.decode("utf-8", "replace")
+
+    def set_scene(
+        self,
+        positions: npt.NDArray[np.float32],
+        normals: npt.NDArray[np.float32],
+        albedo: npt.NDArray[np.float32],
+        spheres: npt.NDArray[np.float32],
+        ranges: npt.NDArray[np.uint32],
+    ) -> float:
+        """Uploads triangles (M,3,3), face normals (M,3), albedo (M,3), object spheres (K,4) and
+        triangle ranges (K,2). Returns the upload time in ms."""
+        pos = np.ascontiguousarray(positions, dtype=np.float32).reshape(-1, 9)
+        nrm = np.ascontiguousarray(normals, dtype=np.float32).reshape(-1, 3)
+        alb = np.ascontiguousarray(albedo, dtype=np.float32).reshape(-1, 3)
+        sph = np.ascontiguousarray(spheres, dtype=np.float32).reshape(-1, 4)
+        rng = np.ascontiguousarray(ranges, dtype=np.uint32).reshape(-1, 2)
+        if not (len(pos) == len(nrm) == len(alb)) or len(sph) != len(rng):
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, "scene arrays disagree in length")
+        ms = ctypes.c_double(0.0)
+        _check(
+            self._lib.hvk_set_scene(
+                self._h,
+                _ptr(pos, ctypes.c_float),
+                _ptr(nrm, ctypes.c_float),
+                _ptr(alb, ctypes.c_float),
+                len(pos),
+                _ptr(sph, ctypes.c_float),
+                _ptr(rng, ctypes.c_uint32),
+                len(sph),
+                ctypes.byref(ms),
+            )
+        )
+        self._config = None
+        return ms.value
+
+    def configure(self, cfg: FrameConfig) -> float:
+        """Builds images, pipelines and the frame's command buffer; returns pipeline creation ms."""
+        if cfg.accel not in ACCEL_MODES or cfg.primary not in PRIMARY_MODES:
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown mode {cfg.accel!r}/{cfg.primary!r}")
+        c = _Config()
+        c.width, c.height, c.spp, c.seed = cfg.width, cfg.height, cfg.spp, cfg.seed & 0xFFFFFFFF
+        c.accel, c.primary = ACCEL_MODES[cfg.accel], PRIMARY_MODES[cfg.primary]
+        c.eye[:], c.target[:], c.up[:] = cfg.eye, cfg.target, cfg.up
+        c.fov_y_deg, c.z_near, c.z_far = cfg.fov_y_deg, cfg.z_near, cfg.z_far
+        c.light_center[:] = cfg.light_center
+        c.light_radius, c.shadow_offset = cfg.light_radius, cfg.shadow_offset
+        c.ambient, c.diffuse, c.specular, c.shininess = cfg.ambient, cfg.diffuse, cfg.specular, cfg.shininess
+        ms = ctypes.c_double(0.0)
+        _check(self._lib.hvk_configure(self._h, ctypes.byref(c), ctypes.byref(ms)))
+        self._config = cfg
+        return ms.value
+
+    @property
+    def config(self) -> FrameConfig:
+        if self._config is None:
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, "renderer is not configured")
+        return self._config
+
+    def render(self, frames: int = 1) -> FrameTimings:
+        if frames < 1:
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, "frames must be >= 1")
+        out = (_FrameTiming * frames)()
+        _check(self._lib.hvk_render(self._h, frames, out))
+        return FrameTimings(**{f: np.array([getattr(t, f) for t in out], dtype=np.float64) for f in _TIMING_FIELDS})
+
+    def count_tests(self) -> tuple[int, int]:
+        """(ray-triangle tests, shadow rays) of one shadow pass, counted exactly on the device."""
+        tests, rays = ctypes.c_uint64(0), ctypes.c_uint64(0)
+        _check(self._lib.hvk_count_tests(self._h, ctypes.byref(tests), ctypes.byref(rays)))
+        return int(tests.value), int(rays.value)
+
+    def read_shadow(self) -> npt.NDArray[np.float32]:
+        cfg = self.config
+        out = np.empty((cfg.height, cfg.width), dtype=np.float32)
+        _check(self._lib.hvk_read_shadow(self._h, _ptr(out, ctypes.c_float)))
+        return out
+
+    def read_gbuffer(self) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+        """(position, normal), each (H, W, 4); position.w is 1 where a surface was hit."""
+        cfg = self.config
+        pos = np.empty((cfg.height, cfg.width, 4), dtype=np.float32)
+        nrm = np.empty((cfg.height, cfg.width, 4), dtype=np.float32)
+        _check(self._lib.hvk_read_gbuffer(self._h, _ptr(pos, ctypes.c_float), _ptr(nrm, ctypes.c_float)))
+        return pos, nrm
+
+    def read_final(self) -> npt.NDArray[np.uint8]:
+        cfg = self.config
+        out = np.empty((cfg.height, cfg.width, 4), dtype=np.uint8)
+        _check(self._lib.hvk_read_final(self._h, _ptr(out, ctypes.c_uint8)))
+        return out

@@ -1,0 +1,153 @@
+// The C API: every entry point catches everything, so no C++ exception crosses the boundary;
+// failures become a status code plus hvk_last_error() text.
+#include <cstdio>
+#include <cstring>
+#include <memory>
+#include <new>
+#include <string>
+
+#include "check.hpp"
+#include "context.hpp"
+#include "hybridvk.h"
+#include "passes.hpp"
+
+struct hvk_context {
+    hvk::Context context;
+    hvk::Renderer renderer;
+    hvk_context(int32_t device_index, int32_t validation) : context(device_index, validation), renderer(context) {}
+};
+
+namespace {
+thread_local std::string g_last_error;
+
+template <typename F>
+int guarded(F&& body) {
+    try {
+        body();
+        g_last_error.clear();
+        return HVK_OK;
+    } catch (const hvk::Error& e) {
+        g_last_error = e.what();
+        return e.status;
+    } catch (const std::bad_alloc&) {
+        g_last_error = "host out of memory";
+        return HVK_ERROR_OUT_OF_MEMORY;
+    } catch (const std::exception& e) {
+        g_last_error = e.what();
+        return HVK_ERROR_VULKAN;
+    } catch (...) {
+        g_last_error = "unknown native error";
+        return HVK_ERROR_VULKAN;
+    }
+}
+
+void need(const void* p, const char* what) {
+    if (p == nullptr) hvk::fail(HVK_ERROR_INVALID_ARGUMENT, std::string(what) + " is null");
+}
+}  // namespace
+
+extern "C" {
+
+const char* hvk_last_error(void) { return g_last_error.c_str(); }
+
+int hvk_list_devices(hvk_device_info* out, uint32_t capacity, uint32_t* count) {
+    return guarded([&] {
+        need(count, "count");
+        hvk::Instance instance(0);
+        const auto devices = instance.physical_devices();
+        *count = static_cast<uint32_t>(devices.size());
+        for (uint32_t i = 0; out != nullptr && i < capacity && i < devices.size(); ++i)
+            out[i] = hvk::describe(devices[i]);
+    });
+}
+
+int hvk_create(int32_t device_index, int32_t validation, hvk_context** out) {
+    return guarded([&] {
+        need(out, "out");
+        *out = nullptr;
+        *out = new hvk_context(device_index, validation);
+    });
+}
+
+void hvk_destroy(hvk_context* ctx) { delete ctx; }
+
+int hvk_device_info_get(hvk_context* ctx, hvk_device_info* out) {
+    return guarded([&] {
+        need(ctx, "context");
+        need(out, "out");
+        *out = ctx->context.info();
+    });
+}
+
+uint32_t hvk_validation_messages(hvk_context* ctx, char* first, size_t capacity) {
+    if (ctx == nullptr) return 0;
+    const uint32_t n = ctx->context.instance().message_count();
+    if (first != nullptr && capacity > 0) {
+        const std::string text = ctx->context.instance().first_message();
+        std::snprintf(first, capacity, "%s", text.c_str());
+    }
+    return n;
+}
+
+int hvk_set_scene(hvk_context* ctx, const float* positions, const float* normals, const float* albedo,
+                  uint32_t triangle_count, const float* spheres, const uint32_t* ranges, uint32_t object_count,
+                  double* upload_ms) {
+    return guarded([&] {
+        need(ctx, "context");
+        const double ms =
+            ctx->renderer.set_scene(positions, normals, albedo, triangle_count, spheres, ranges, object_count);
+        if (upload_ms != nullptr) *upload_ms = ms;
+    });
+}
+
+int hvk_configure(hvk_context* ctx, const hvk_config* cfg, double* pipeline_ms) {
+    return guarded([&] {
+        need(ctx, "context");
+        need(cfg, "config");
+        const double ms = ctx->renderer.configure(*cfg);
+        if (pipeline_ms != nullptr) *pipeline_ms = ms;
+    });
+}
+
+int hvk_render(hvk_context* ctx, uint32_t frames, hvk_frame_timing* timings) {
+    return guarded([&] {
+        need(ctx, "context");
+        ctx->renderer.render(frames, timings);
+    });
+}
+
+int hvk_count_tests(hvk_context* ctx, uint64_t* triangle_tests, uint64_t* shadow_rays) {
+    return guarded([&] {
+        need(ctx, "context");
+        need(triangle_tests, "triangle_tests");
+        need(shadow_rays, "shadow_rays");
+        ctx->renderer.count_tests(triangle_tests, shadow_rays);
+    });
+}
+
+int hvk_read_shadow(hvk_context* ctx, float* shadow) {
+    return guarded([&] {
+        need(ctx, "context");
+        need(shadow, "shadow");
+        ctx->renderer.read_shadow(shadow);
+    });
+}
+
+int hvk_read_gbuffer(hvk_context* ctx, float* position, float* normal) {
+    return guarded([&] {
+        need(ctx, "context");
+        need(position, "position");
+        need(normal, "normal");
+        ctx->renderer.read_gbuffer(position, normal);
+    });
+}
+
+int hvk_read_final(hvk_context* ctx, uint8_t* rgba) {
+    return guarded([&] {
+        need(ctx, "context");
+        need(rgba, "rgba");
+        ctx->renderer.read_final(rgba);
+    });
+}
+
+}  // extern "C"

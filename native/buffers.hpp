@@ -1,0 +1,42 @@
+// Buffers and images with their memory. Device-local by default; host-visible staging buffers
+// carry uploads and read-backs (on lavapipe both are the same memory, on a GPU they are not).
+#pragma once
+#include <vulkan/vulkan.h>
+
+#include <cstdint>
+
+#include "context.hpp"
+#include "handle.hpp"
+
+namespace hvk {
+
+struct Buffer {
+    UniqueBuffer buffer;
+    UniqueMemory memory;
+    VkDeviceSize size = 0;
+    void* mapped = nullptr;  // non-null only for host-visible buffers (mapped for their lifetime)
+};
+
+// A zero-size request still allocates a small buffer: Vulkan forbids empty buffers and an empty
+// scene part (no objects, say) must still be bindable.
+Buffer make_buffer(const Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, bool host_visible);
+// A device-local buffer filled from host memory through a staging copy.
+Buffer make_uploaded_buffer(const Context& ctx, const void* data, VkDeviceSize size, VkBufferUsageFlags usage);
+
+struct Image {
+    UniqueImage image;
+    UniqueMemory memory;
+    UniqueImageView view;
+    VkFormat format = VK_FORMAT_UNDEFINED;
+    uint32_t width = 0, height = 0;
+    uint32_t texel_bytes = 0;
+};
+
+Image make_image(const Context& ctx, uint32_t width, uint32_t height, VkFormat format, uint32_t texel_bytes,
+                 VkImageUsageFlags usage, VkImageAspectFlags aspect);
+
+// Copies `image` (in GENERAL layout, last written by any pass) into host memory at `out`.
+void read_image(const Context& ctx, const Image& image, void* out);
+void read_buffer(const Context& ctx, const Buffer& buffer, void* out);
+
+}  // namespace hvk

@@ -1,0 +1,266 @@
+#include "context.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+
+#include "check.hpp"
+
+namespace hvk {
+
+namespace {
+constexpr const char* kValidationLayer = "VK_LAYER_KHRONOS_validation";
+
+bool layer_available(const char* name) {
+    uint32_t n = 0;
+    VK_CHECK(vkEnumerateInstanceLayerProperties(&n, nullptr));
+    std::vector<VkLayerProperties> layers(n);
+    VK_CHECK(vkEnumerateInstanceLayerProperties(&n, layers.data()));
+    for (const auto& l : layers)
+        if (std::strcmp(l.layerName, name) == 0) return true;
+    return false;
+}
+}  // namespace
+
+Instance::Instance(int validation) {
+    VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
+    app.pApplicationName = "hybridvk";
+    app.apiVersion = VK_API_VERSION_1_1;
+
+    std::vector<const char*> layers, extensions;
+    VkDebugUtilsMessengerCreateInfoEXT messenger{VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT};
+    messenger.messageSeverity =
+        VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
+    messenger.messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT |
+                            VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
+                            VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT;
+    messenger.pfnUserCallback = &Instance::on_message;
+    messenger.pUserData = this;
+    const VkValidationFeatureEnableEXT sync_validation = VK_VALIDATION_FEATURE_ENABLE_SYNCHRONIZATION_VALIDATION_EXT;
+    VkValidationFeaturesEXT features{VK_STRUCTURE_TYPE_VALIDATION_FEATURES_EXT};
+    features.enabledValidationFeatureCount = 1;
+    features.pEnabledValidationFeatures = &sync_validation;
+
+    VkInstanceCreateInfo info{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
+    info.pApplicationInfo = &app;
+    if (validation > 0) {
+        if (!layer_available(kValidationLayer))
+            fail(HVK_ERROR_UNSUPPORTED,
+                 "validation requested but VK_LAYER_KHRONOS_validation is not installed "
+                 "(Debian: vulkan-validationlayers)");
+        layers.push_back(kValidationLayer);
+        extensions.push_back(VK_EXT_DEBUG_UTILS_EXTENSION_NAME);
+        // Chained into instance creation too, so messages from vkCreateInstance itself are counted.
+        info.pNext = &messenger;
+        if (validation > 1) messenger.pNext = &features;
+    }
+    info.enabledLayerCount = static_cast<uint32_t>(layers.size());
+    info.ppEnabledLayerNames = layers.data();
+    info.enabledExtensionCount = static_cast<uint32_t>(extensions.size());
+    info.ppEnabledExtensionNames = extensions.data();
+    VK_CHECK(vkCreateInstance(&info, nullptr, &instance_));
+
+    if (validation > 0) {
+        messenger.pNext = nullptr;
+        auto create = reinterpret_cast<PFN_vkCreateDebugUtilsMessengerEXT>(
+            vkGetInstanceProcAddr(instance_, "vkCreateDebugUtilsMessengerEXT"));
+        if (create == nullptr) {
+            vkDestroyInstance(instance_, nullptr);
+            fail(HVK_ERROR_UNSUPPORTED, "vkCreateDebugUtilsMessengerEXT not available");
+        }
+        VkResult r = create(instance_, &messenger, nullptr, &messenger_);
+        if (r != VK_SUCCESS) {
+            vkDestroyInstance(instance_, nullptr);
+            fail_vulkan("vkCreateDebugUtilsMessengerEXT", r);
+        }
+    }
+}
+
+Instance::~Instance() {
+    if (messenger_ != VK_NULL_HANDLE) {
+        auto destroy = reinterpret_cast<PFN_vkDestroyDebugUtilsMessengerEXT>(
+            vkGetInstanceProcAddr(instance_, "vkDestroyDebugUtilsMessengerEXT"));
+        if (destroy != nullptr) destroy(instance_, messenger_, nullptr);
+    }
+    vkDestroyInstance(instance_, nullptr);
+}
+
+VkBool32 Instance::on_message(VkDebugUtilsMessageSeverityFlagBitsEXT, VkDebugUtilsMessageTypeFlagsEXT,
+                              const VkDebugUtilsMessengerCallbackDataEXT* data, void* user) {
+    auto* self = static_cast<Instance*>(user);
+    if (std::getenv("HYBRIDVK_VALIDATION_LOG") != nullptr)
+        std::fprintf(stderr, "hybridvk validation: %s\n", data->pMessage);
+    if (self->messages_.fetch_add(1) == 0) {
+        std::lock_guard<std::mutex> lock(self->first_mutex_);
+        self->first_ = data->pMessage != nullptr ? data->pMessage : "(no text)";
+    }
+    return VK_FALSE;
+}
+
+std::string Instance::first_message() const {
+    std::lock_guard<std::mutex> lock(first_mutex_);
+    return first_;
+}
+
+std::vector<VkPhysicalDevice> Instance::physical_devices() const {
+    uint32_t n = 0;
+    VK_CHECK(vkEnumeratePhysicalDevices(instance_, &n, nullptr));
+    std::vector<VkPhysicalDevice> devices(n);
+    VK_CHECK(vkEnumeratePhysicalDevices(instance_, &n, devices.data()));
+    devices.resize(n);
+    return devices;
+}
+
+hvk_device_info describe(VkPhysicalDevice physical) {
+    VkPhysicalDeviceDriverProperties driver{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_DRIVER_PROPERTIES};
+    VkPhysicalDeviceSubgroupProperties subgroup{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SUBGROUP_PROPERTIES};
+    subgroup.pNext = &driver;
+    VkPhysicalDeviceProperties2 props{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2};
+    props.pNext = &subgroup;
+    vkGetPhysicalDeviceProperties2(physical, &props);
+    const VkPhysicalDeviceProperties& p = props.properties;
+
+    hvk_device_info info{};
+    std::snprintf(info.device_name, sizeof info.device_name, "%s", p.deviceName);
+    std::snprintf(info.driver_name, sizeof info.driver_name, "%s", driver.driverName);
+    std::snprintf(info.driver_info, sizeof info.driver_info, "%s", driver.driverInfo);
+    info.api_version = p.apiVersion;
+    info.driver_version = p.driverVersion;
+    info.vendor_id = p.vendorID;
+    info.device_id = p.deviceID;
+    info.device_type = static_cast<uint32_t>(p.deviceType);
+    info.max_image_dimension_2d = p.limits.maxImageDimension2D;
+    info.max_storage_buffer_range = p.limits.maxStorageBufferRange;
+    info.max_compute_work_group_invocations = p.limits.maxComputeWorkGroupInvocations;
+    info.subgroup_size = subgroup.subgroupSize;
+    info.timestamp_period_ns = p.limits.timestampPeriod;
+
+    VkPhysicalDeviceMaintenance3Properties m3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_3_PROPERTIES};
+    VkPhysicalDeviceProperties2 props3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2};
+    props3.pNext = &m3;
+    vkGetPhysicalDeviceProperties2(physical, &props3);
+    info.max_memory_allocation_size = m3.maxMemoryAllocationSize;
+
+    VkPhysicalDeviceMemoryProperties mem{};
+    vkGetPhysicalDeviceMemoryProperties(physical, &mem);
+    for (uint32_t i = 0; i < mem.memoryHeapCount; ++i)
+        if (mem.memoryHeaps[i].flags & VK_MEMORY_HEAP_DEVICE_LOCAL_BIT)
+            info.device_local_heap_bytes = std::max<uint64_t>(info.device_local_heap_bytes, mem.memoryHeaps[i].size);
+
+    uint32_t n = 0;
+    vkGetPhysicalDeviceQueueFamilyProperties(physical, &n, nullptr);
+    std::vector<VkQueueFamilyProperties> families(n);
+    vkGetPhysicalDeviceQueueFamilyProperties(physical, &n, families.data());
+    for (const auto& f : families)
+        if (f.queueFlags & VK_QUEUE_GRAPHICS_BIT) {
+            info.timestamp_valid_bits = f.timestampValidBits;
+            break;
+        }
+    return info;
+}
+
+namespace {
+VkPhysicalDevice pick(const std::vector<VkPhysicalDevice>& devices, int32_t index) {
+    if (devices.empty())
+        fail(HVK_ERROR_UNSUPPORTED, "no Vulkan device found (install mesa-vulkan-drivers for lavapipe)");
+    if (index >= 0) {
+        if (static_cast<size_t>(index) >= devices.size())
+            fail(HVK_ERROR_INVALID_ARGUMENT, "device index " + std::to_string(index) + " out of range (" +
+                                                 std::to_string(devices.size()) + " devices)");
+        return devices[static_cast<size_t>(index)];
+    }
+    for (VkPhysicalDevice d : devices) {  // the first GPU ...
+        VkPhysicalDeviceProperties p;
+        vkGetPhysicalDeviceProperties(d, &p);
+        if (p.deviceType == VK_PHYSICAL_DEVICE_TYPE_DISCRETE_GPU ||
+            p.deviceType == VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU)
+            return d;
+    }
+    return devices.front();  // ... else lavapipe or whatever is there
+}
+
+uint32_t graphics_compute_family(VkPhysicalDevice physical) {
+    uint32_t n = 0;
+    vkGetPhysicalDeviceQueueFamilyProperties(physical, &n, nullptr);
+    std::vector<VkQueueFamilyProperties> families(n);
+    vkGetPhysicalDeviceQueueFamilyProperties(physical, &n, families.data());
+    for (uint32_t i = 0; i < n; ++i) {
+        const VkQueueFlags need = VK_QUEUE_GRAPHICS_BIT | VK_QUEUE_COMPUTE_BIT;
+        if ((families[i].queueFlags & need) == need && families[i].timestampValidBits > 0) return i;
+    }
+    fail(HVK_ERROR_UNSUPPORTED, "device has no graphics+compute queue with timestamps");
+}
+}  // namespace
+
+Context::Context(int32_t device_index, int validation) : instance_(validation) {
+    physical_ = pick(instance_.physical_devices(), device_index);
+    info_ = describe(physical_);
+    vkGetPhysicalDeviceMemoryProperties(physical_, &memory_);
+    queue_family_ = graphics_compute_family(physical_);
+
+    const float priority = 1.0f;
+    VkDeviceQueueCreateInfo queue{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};
+    queue.queueFamilyIndex = queue_family_;
+    queue.queueCount = 1;
+    queue.pQueuePriorities = &priority;
+    VkDeviceCreateInfo info{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
+    info.queueCreateInfoCount = 1;
+    info.pQueueCreateInfos = &queue;
+    VK_CHECK(vkCreateDevice(physical_, &info, nullptr, &device_));
+    vkGetDeviceQueue(device_, queue_family_, 0, &queue_);
+
+    VkCommandPoolCreateInfo pool{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
+    pool.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
+    pool.queueFamilyIndex = queue_family_;
+    VkResult r = vkCreateCommandPool(device_, &pool, nullptr, &pool_);
+    if (r != VK_SUCCESS) {
+        vkDestroyDevice(device_, nullptr);
+        fail_vulkan("vkCreateCommandPool", r);
+    }
+}
+
+Context::~Context() {
+    vkDeviceWaitIdle(device_);
+    vkDestroyCommandPool(device_, pool_, nullptr);
+    vkDestroyDevice(device_, nullptr);
+}
+
+uint32_t Context::memory_type(uint32_t type_bits, VkMemoryPropertyFlags wanted) const {
+    for (uint32_t i = 0; i < memory_.memoryTypeCount; ++i)
+        if ((type_bits & (1u << i)) && (memory_.memoryTypes[i].propertyFlags & wanted) == wanted) return i;
+    fail(HVK_ERROR_UNSUPPORTED, "no memory type with the required properties");
+}
+
+void Context::run_once(const std::function<void(VkCommandBuffer)>& record) const {
+    VkCommandBufferAllocateInfo alloc{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
+    alloc.commandPool = pool_;
+    alloc.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+    alloc.commandBufferCount = 1;
+    VkCommandBuffer cmd = VK_NULL_HANDLE;
+    VK_CHECK(vkAllocateCommandBuffers(device_, &alloc, &cmd));
+    struct Free {
+        VkDevice d;
+        VkCommandPool p;
+        VkCommandBuffer c;
+        ~Free() { vkFreeCommandBuffers(d, p, 1, &c); }
+    } free_cmd{device_, pool_, cmd};
+
+    VkCommandBufferBeginInfo begin{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
+    begin.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+    VK_CHECK(vkBeginCommandBuffer(cmd, &begin));
+    record(cmd);
+    VK_CHECK(vkEndCommandBuffer(cmd));
+
+    VkFenceCreateInfo fence_info{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
+    VkFence raw_fence = VK_NULL_HANDLE;
+    VK_CHECK(vkCreateFence(device_, &fence_info, nullptr, &raw_fence));
+    UniqueFence fence(device_, raw_fence);
+    VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+    submit.commandBufferCount = 1;
+    submit.pCommandBuffers = &cmd;
+    VK_CHECK(vkQueueSubmit(queue_, 1, &submit, fence));
+    VK_CHECK(vkWaitForFences(device_, 1, &raw_fence, VK_TRUE, UINT64_MAX));
+}
+
+}  // namespace hvk

@@ -1,0 +1,73 @@
+// Device and context: instance (optionally with the Khronos validation layer), one physical
+// device, one queue, one command pool. Headless: no surface, no swapchain.
+#pragma once
+#include <vulkan/vulkan.h>
+
+#include <atomic>
+#include <functional>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "handle.hpp"
+#include "hybridvk.h"
+
+namespace hvk {
+
+// Owns a VkInstance and, when validation is on, the messenger that counts its messages.
+class Instance {
+ public:
+    explicit Instance(int validation);
+    ~Instance();
+    Instance(const Instance&) = delete;
+    Instance& operator=(const Instance&) = delete;
+
+    VkInstance get() const { return instance_; }
+    std::vector<VkPhysicalDevice> physical_devices() const;
+    uint32_t message_count() const { return messages_.load(); }
+    std::string first_message() const;
+
+ private:
+    static VKAPI_ATTR VkBool32 VKAPI_CALL on_message(VkDebugUtilsMessageSeverityFlagBitsEXT,
+                                                     VkDebugUtilsMessageTypeFlagsEXT,
+                                                     const VkDebugUtilsMessengerCallbackDataEXT*, void*);
+    VkInstance instance_ = VK_NULL_HANDLE;
+    VkDebugUtilsMessengerEXT messenger_ = VK_NULL_HANDLE;
+    std::atomic<uint32_t> messages_{0};
+    mutable std::mutex first_mutex_;
+    std::string first_;
+};
+
+hvk_device_info describe(VkPhysicalDevice physical);
+
+class Context {
+ public:
+    Context(int32_t device_index, int validation);
+    ~Context();
+    Context(const Context&) = delete;
+    Context& operator=(const Context&) = delete;
+
+    const Instance& instance() const { return instance_; }
+    VkPhysicalDevice physical() const { return physical_; }
+    VkDevice device() const { return device_; }
+    VkQueue queue() const { return queue_; }
+    VkCommandPool command_pool() const { return pool_; }
+    const hvk_device_info& info() const { return info_; }
+    const VkPhysicalDeviceMemoryProperties& memory() const { return memory_; }
+
+    uint32_t memory_type(uint32_t type_bits, VkMemoryPropertyFlags wanted) const;
+    // Records with `record`, submits, waits: for uploads, layout setup and read-backs.
+    void run_once(const std::function<void(VkCommandBuffer)>& record) const;
+
+ private:
+    Instance instance_;
+    VkPhysicalDevice physical_ = VK_NULL_HANDLE;
+    VkDevice device_ = VK_NULL_HANDLE;
+    VkQueue queue_ = VK_NULL_HANDLE;
+    uint32_t queue_family_ = 0;
+    VkCommandPool pool_ = VK_NULL_HANDLE;
+    hvk_device_info info_{};
+    VkPhysicalDeviceMemoryProperties memory_{};
+};
+
+}  // namespace hvk

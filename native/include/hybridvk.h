@@ -1,0 +1,106 @@
+/* hybridvk native host: a plain C ABI over a headless Vulkan renderer.
+ * Every function returns an HVK_* status; on failure hvk_last_error() holds one line naming the
+ * failing call. Images are row-major with row 0 at the top. */
+#ifndef HYBRIDVK_H
+#define HYBRIDVK_H
+#include <stddef.h>
+#include <stdint.h>
+
+#if defined(HVK_BUILD)
+#define HVK_API __attribute__((visibility("default")))
+#else
+#define HVK_API
+#endif
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define HVK_OK 0
+#define HVK_ERROR_VULKAN 1           /* a Vulkan call failed; the message names it */
+#define HVK_ERROR_INVALID_ARGUMENT 2 /* bad input from the caller */
+#define HVK_ERROR_OUT_OF_MEMORY 3    /* would not fit, or an allocation failed */
+#define HVK_ERROR_UNSUPPORTED 4      /* beyond what the device can do */
+
+#define HVK_ACCEL_NONE 0u
+#define HVK_ACCEL_SPHERES 1u
+#define HVK_PRIMARY_RASTER 0u
+#define HVK_PRIMARY_RAY 1u
+
+typedef struct hvk_context hvk_context;
+
+typedef struct hvk_device_info {
+    char device_name[256];
+    char driver_name[256];
+    char driver_info[256];
+    uint32_t api_version;
+    uint32_t driver_version;
+    uint32_t vendor_id;
+    uint32_t device_id;
+    uint32_t device_type; /* VkPhysicalDeviceType */
+    uint32_t max_image_dimension_2d;
+    uint32_t max_storage_buffer_range;
+    uint32_t max_compute_work_group_invocations;
+    uint32_t subgroup_size;
+    uint32_t timestamp_valid_bits;
+    float timestamp_period_ns;
+    uint32_t reserved;
+    uint64_t max_memory_allocation_size;
+    uint64_t device_local_heap_bytes;
+} hvk_device_info;
+
+typedef struct hvk_config {
+    uint32_t width, height;
+    uint32_t spp;     /* shadow rays per pixel */
+    uint32_t accel;   /* HVK_ACCEL_* */
+    uint32_t primary; /* HVK_PRIMARY_* */
+    uint32_t seed;
+    float eye[3], target[3], up[3];
+    float fov_y_deg, z_near, z_far;
+    float light_center[3], light_radius;
+    float shadow_offset; /* world units along the normal */
+    float ambient, diffuse, specular, shininess;
+} hvk_config;
+
+typedef struct hvk_frame_timing {
+    double raster_ms; /* raster pass, or the primary-ray pass with HVK_PRIMARY_RAY */
+    double shadow_ms;
+    double composite_ms;
+    double gpu_ms;  /* first to last timestamp */
+    double wall_ms; /* host: submit -> fence */
+} hvk_frame_timing;
+
+HVK_API const char* hvk_last_error(void);
+
+/* Devices as the loader lists them; index i is what hvk_create takes. */
+HVK_API int hvk_list_devices(hvk_device_info* out, uint32_t capacity, uint32_t* count);
+/* device_index < 0: the first GPU, else the first CPU device. validation: 0 off, 1 Khronos layer,
+ * 2 layer plus synchronization validation. */
+HVK_API int hvk_create(int32_t device_index, int32_t validation, hvk_context** out);
+HVK_API void hvk_destroy(hvk_context* ctx);
+HVK_API int hvk_device_info_get(hvk_context* ctx, hvk_device_info* out);
+/* Messages the validation layer has reported so far; the first one is copied to first (if any). */
+HVK_API uint32_t hvk_validation_messages(hvk_context* ctx, char* first, size_t capacity);
+
+/* Scene, as flat arrays: positions (M,3,3) f32 corners, normals (M,3), albedo (M,3);
+ * objects: spheres (K,4) centre+radius, ranges (K,2) first triangle + count, contiguous and
+ * covering 0..M. Any configuration is dropped; call hvk_configure again. */
+HVK_API int hvk_set_scene(hvk_context* ctx, const float* positions, const float* normals, const float* albedo,
+                          uint32_t triangle_count, const float* spheres, const uint32_t* ranges, uint32_t object_count,
+                          double* upload_ms);
+/* Builds images, pipelines and the per-frame command buffer; reports pipeline creation time. */
+HVK_API int hvk_configure(hvk_context* ctx, const hvk_config* cfg, double* pipeline_ms);
+/* Submits the recorded frame `frames` times, one timing record per frame. */
+HVK_API int hvk_render(hvk_context* ctx, uint32_t frames, hvk_frame_timing* timings);
+/* Runs the shadow pass once more in a counting variant: exact ray-triangle tests and rays cast. */
+HVK_API int hvk_count_tests(hvk_context* ctx, uint64_t* triangle_tests, uint64_t* shadow_rays);
+
+/* Read back the last frame. shadow: H*W f32. position, normal: H*W*4 f32. rgba: H*W*4 u8. */
+HVK_API int hvk_read_shadow(hvk_context* ctx, float* shadow);
+HVK_API int hvk_read_gbuffer(hvk_context* ctx, float* position, float* normal);
+HVK_API int hvk_read_final(hvk_context* ctx, uint8_t* rgba);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

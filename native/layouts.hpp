@@ -1,0 +1,70 @@
+// Host mirrors of the GPU data layouts in glsl/common/bindings.glsl. Sizes and offsets are
+// checked here so a change on one side without the other fails to compile.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+
+namespace hvk {
+
+// Binding numbers of set 0, shared by every pass.
+enum Binding : uint32_t {
+    kFrame = 0,       // uniform FrameParams
+    kPosition = 1,    // rgba32f image: world position, w = 1 where there is a surface
+    kNormal = 2,      // rgba32f image: normal facing the viewer
+    kTriangles = 3,   // storage: 3 vec4 per triangle (v0, e1, e2) -- all the shadow rays read
+    kObjects = 4,     // storage: Object per object
+    kShadow = 5,      // r32f image: shadow factor (blocked fraction)
+    kTestCounts = 6,  // storage: uint per pixel, written only by the counting shadow variant
+    kTriShading = 7,  // storage: 2 vec4 per triangle (normal, albedo), primary rays only
+    kPhong = 8,       // rgba32f image: Phong colour
+    kAmbient = 9,     // rgba32f image: ambient term alone
+    kFinal = 10,      // rgba8 image: composited frame
+    kBindingCount = 11
+};
+
+struct alignas(16) Vec4 {
+    float x, y, z, w;
+};
+struct alignas(16) UVec4 {
+    uint32_t x, y, z, w;
+};
+
+struct FrameParams {
+    float view_proj[16];  // column-major, as GLSL mat4
+    Vec4 eye;
+    Vec4 cam_right;
+    Vec4 cam_up;
+    Vec4 cam_forward;
+    Vec4 light;    // centre, radius
+    Vec4 shading;  // ambient, diffuse, specular, shininess
+    UVec4 dims;    // width, height, seed, triangle count
+    UVec4 counts;  // object count
+    Vec4 ray;      // shadow-ray origin offset
+};
+static_assert(sizeof(FrameParams) == 64 + 9 * 16, "FrameParams must match bindings.glsl");
+static_assert(offsetof(FrameParams, eye) == 64 && offsetof(FrameParams, dims) == 160 &&
+                  offsetof(FrameParams, ray) == 192,
+              "FrameParams member offsets must match bindings.glsl");
+
+struct ShadowTriangle {  // 48 bytes
+    Vec4 v0, e1, e2;
+};
+static_assert(sizeof(ShadowTriangle) == 48, "ShadowTriangle is 3 vec4 in bindings.glsl");
+
+struct Object {  // 32 bytes
+    Vec4 sphere;
+    UVec4 range;  // first triangle, count
+};
+static_assert(sizeof(Object) == 32 && offsetof(Object, range) == 16, "Object must match bindings.glsl");
+
+struct TriShading {  // 32 bytes
+    Vec4 normal, albedo;
+};
+static_assert(sizeof(TriShading) == 32, "TriShading is 2 vec4 in bindings.glsl");
+
+struct RasterVertex {  // 48 bytes, one per triangle corner (flat shading: no sharing)
+    Vec4 position, normal, albedo;
+};
+static_assert(sizeof(RasterVertex) == 48, "RasterVertex must match raster.vert inputs");
+
+}  // namespace hvk

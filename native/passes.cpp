@@ -1,0 +1,514 @@
+#include "passes.hpp"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "check.hpp"
+#include "pipelines.hpp"
+#include "shaders.hpp"
+
+namespace hvk {
+
+namespace {
+// Timestamp slots: before the first pass, then after each of the three passes.
+constexpr uint32_t kTimestamps = 4;
+constexpr uint32_t kLocalSize = 8;  // every compute pass runs 8x8 invocations per workgroup
+
+// Specialization constant ids, as declared in shadow.comp / primary.comp.
+constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2;
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+bool finite3(const float* v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); }
+
+void check_config(const hvk_config& c, const hvk_device_info& info) {
+    auto bad = [](const std::string& what) { fail(HVK_ERROR_INVALID_ARGUMENT, what); };
+    if (c.width == 0 || c.height == 0) bad("resolution must be at least 1x1");
+    if (c.width > info.max_image_dimension_2d || c.height > info.max_image_dimension_2d)
+        fail(HVK_ERROR_UNSUPPORTED, "resolution " + std::to_string(c.width) + "x" + std::to_string(c.height) +
+                                        " exceeds the device's maxImageDimension2D " +
+                                        std::to_string(info.max_image_dimension_2d));
+    if (c.spp == 0 || c.spp > 65536) bad("spp must be in 1..65536");
+    if (c.accel > HVK_ACCEL_SPHERES) bad("unknown accel mode " + std::to_string(c.accel));
+    if (c.primary > HVK_PRIMARY_RAY) bad("unknown primary mode " + std::to_string(c.primary));
+    if (!finite3(c.eye) || !finite3(c.target) || !finite3(c.up) || !finite3(c.light_center))
+        bad("camera/light not finite");
+    if (!(c.fov_y_deg > 0.0f && c.fov_y_deg < 180.0f)) bad("fov_y_deg must be in (0, 180)");
+    if (!(c.z_near > 0.0f && c.z_far > c.z_near && std::isfinite(c.z_far))) bad("need 0 < z_near < z_far");
+    if (!(c.light_radius >= 0.0f && std::isfinite(c.light_radius))) bad("light radius must be finite and >= 0");
+    if (!(c.shadow_offset >= 0.0f && std::isfinite(c.shadow_offset))) bad("shadow offset must be finite and >= 0");
+}
+
+struct Vec3d {
+    double x, y, z;
+};
+Vec3d sub(Vec3d a, Vec3d b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+Vec3d cross(Vec3d a, Vec3d b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+double dot(Vec3d a, Vec3d b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+Vec3d normalized(Vec3d a) {
+    const double n = std::sqrt(dot(a, a));
+    return {a.x / n, a.y / n, a.z / n};
+}
+Vec4 vec4(Vec3d a, double s = 1.0, float w = 0.0f) { return {float(a.x * s), float(a.y * s), float(a.z * s), w}; }
+
+FrameParams frame_params(const hvk_config& c, const SceneBuffers& scene) {
+    const Vec3d eye{c.eye[0], c.eye[1], c.eye[2]};
+    const Vec3d forward = normalized(sub({c.target[0], c.target[1], c.target[2]}, eye));
+    const Vec3d right0 = cross(forward, {c.up[0], c.up[1], c.up[2]});
+    if (!(dot(right0, right0) > 0.0)) fail(HVK_ERROR_INVALID_ARGUMENT, "camera up is parallel to the view direction");
+    const Vec3d right = normalized(right0);
+    const Vec3d up = cross(right, forward);
+    const double tan_half = std::tan(c.fov_y_deg * M_PI / 360.0);
+    const double aspect = double(c.width) / double(c.height);
+
+    // View: rows right, up, -forward (right-handed, camera looks down -z).
+    const double view[4][4] = {{right.x, right.y, right.z, -dot(right, eye)},
+                               {up.x, up.y, up.z, -dot(up, eye)},
+                               {-forward.x, -forward.y, -forward.z, dot(forward, eye)},
+                               {0, 0, 0, 1}};
+    // Vulkan clip space: y points down (row 0 is the top row), depth 0 at z_near, 1 at z_far.
+    const double n = c.z_near, f = c.z_far;
+    const double proj[4][4] = {{1.0 / (tan_half * aspect), 0, 0, 0},
+                               {0, -1.0 / tan_half, 0, 0},
+                               {0, 0, f / (n - f), n * f / (n - f)},
+                               {0, 0, -1, 0}};
+    FrameParams p{};
+    for (int col = 0; col < 4; ++col)
+        for (int row = 0; row < 4; ++row) {
+            double s = 0;
+            for (int k = 0; k < 4; ++k) s += proj[row][k] * view[k][col];
+            p.view_proj[col * 4 + row] = float(s);  // GLSL mat4 is column-major
+        }
+    p.eye = vec4(eye);
+    p.cam_right = vec4(right, tan_half * aspect);
+    p.cam_up = vec4(up, tan_half);
+    p.cam_forward = vec4(forward);
+    p.light = {c.light_center[0], c.light_center[1], c.light_center[2], c.light_radius};
+    p.shading = {c.ambient, c.diffuse, c.specular, c.shininess};
+    p.dims = {c.width, c.height, c.seed, scene.triangle_count};
+    p.counts = {scene.object_count, 0, 0, 0};
+    p.ray = {c.shadow_offset, 0, 0, 0};
+    return p;
+}
+
+void to_general_layout(VkCommandBuffer cmd, const std::vector<const Image*>& images) {
+    std::vector<VkImageMemoryBarrier> barriers;
+    for (const Image* img : images) {
+        VkImageMemoryBarrier b{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
+        b.srcAccessMask = 0;
+        b.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT |
+                          VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT | VK_ACCESS_TRANSFER_READ_BIT;
+        b.oldLayout = VK_IMAGE_LAYOUT_UNDEFINED;
+        b.newLayout = VK_IMAGE_LAYOUT_GENERAL;
+        b.srcQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+        b.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+        b.image = img->image;
+        b.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
+        barriers.push_back(b);
+    }
+    vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, 0, 0, nullptr, 0,
+                         nullptr, static_cast<uint32_t>(barriers.size()), barriers.data());
+}
+
+void memory_barrier(VkCommandBuffer cmd, VkPipelineStageFlags src_stage, VkAccessFlags src_access,
+                    VkPipelineStageFlags dst_stage, VkAccessFlags dst_access) {
+    VkMemoryBarrier b{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+    b.srcAccessMask = src_access;
+    b.dstAccessMask = dst_access;
+    vkCmdPipelineBarrier(cmd, src_stage, dst_stage, 0, 1, &b, 0, nullptr, 0, nullptr);
+}
+}  // namespace
+
+struct FrameResources {
+    hvk_config cfg{};
+    Image position, normal, phong, ambient, depth, shadow, final_image;
+    Buffer frame_ubo, test_counts;
+    UniqueDescriptorPool descriptor_pool;
+    VkDescriptorSet set = VK_NULL_HANDLE;  // freed with its pool
+    UniqueFramebuffer framebuffer;
+    UniquePipeline gbuffer_pipeline;  // raster graphics pipeline, or the primary-ray compute one
+    UniquePipeline shadow_pipeline, composite_pipeline;
+    UniquePipeline shadow_count_pipeline;  // created on first use: counting is not part of a timed frame
+    UniqueQueryPool timestamps;
+    UniqueFence fence;
+    VkCommandBuffer cmd = VK_NULL_HANDLE;
+    VkDevice device = VK_NULL_HANDLE;
+    VkCommandPool pool = VK_NULL_HANDLE;
+    bool rendered = false;
+
+    FrameResources() = default;
+    FrameResources(const FrameResources&) = delete;
+    FrameResources& operator=(const FrameResources&) = delete;
+    ~FrameResources() {
+        if (cmd != VK_NULL_HANDLE) vkFreeCommandBuffers(device, pool, 1, &cmd);
+    }
+};
+
+Renderer::Renderer(const Context& ctx)
+    : ctx_(ctx),
+      set_layout_(make_binding_table_layout(ctx)),
+      pipeline_layout_(make_pipeline_layout(ctx, set_layout_)),
+      render_pass_(make_gbuffer_render_pass(ctx)) {}
+
+Renderer::~Renderer() { vkDeviceWaitIdle(ctx_.device()); }
+
+double Renderer::set_scene(const float* positions, const float* normals, const float* albedo, uint32_t triangle_count,
+                           const float* spheres, const uint32_t* ranges, uint32_t object_count) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (triangle_count == 0) fail(HVK_ERROR_INVALID_ARGUMENT, "scene has no triangles");
+    if (object_count == 0) fail(HVK_ERROR_INVALID_ARGUMENT, "scene has no objects");
+    if (positions == nullptr || normals == nullptr || albedo == nullptr || spheres == nullptr || ranges == nullptr)
+        fail(HVK_ERROR_INVALID_ARGUMENT, "null scene array");
+    uint32_t expected_first = 0;
+    for (uint32_t k = 0; k < object_count; ++k) {
+        if (ranges[2 * k] != expected_first || ranges[2 * k + 1] > triangle_count - expected_first)
+            fail(HVK_ERROR_INVALID_ARGUMENT,
+                 "object " + std::to_string(k) + ": triangle ranges must be contiguous and cover every triangle once");
+        expected_first += ranges[2 * k + 1];
+    }
+    if (expected_first != triangle_count)
+        fail(HVK_ERROR_INVALID_ARGUMENT, "object ranges cover " + std::to_string(expected_first) + " of " +
+                                             std::to_string(triangle_count) + " triangles");
+
+    const VkDeviceSize triangle_bytes = VkDeviceSize(triangle_count) * sizeof(ShadowTriangle);
+    if (triangle_bytes > ctx_.info().max_storage_buffer_range)
+        fail(HVK_ERROR_UNSUPPORTED, std::to_string(triangle_count) + " triangles need " +
+                                        std::to_string(triangle_bytes) +
+                                        " bytes, above the device's maxStorageBufferRange " +
+                                        std::to_string(ctx_.info().max_storage_buffer_range));
+
+    std::vector<RasterVertex> vertices(size_t(triangle_count) * 3);
+    std::vector<ShadowTriangle> triangles(triangle_count);
+    std::vector<TriShading> shading(triangle_count);
+    float max_abs = 0.0f;
+    for (uint32_t i = 0; i < triangle_count; ++i) {
+        const float* p = positions + size_t(i) * 9;
+        for (int k = 0; k < 9; ++k) {
+            if (!std::isfinite(p[k]))
+                fail(HVK_ERROR_INVALID_ARGUMENT,
+                     "triangle " + std::to_string(i) + " has a non-finite vertex coordinate");
+            max_abs = std::max(max_abs, std::fabs(p[k]));
+        }
+        const float* n = normals + size_t(i) * 3;
+        const float* a = albedo + size_t(i) * 3;
+        for (int c = 0; c < 3; ++c)
+            vertices[size_t(i) * 3 + c] = {
+                {p[3 * c], p[3 * c + 1], p[3 * c + 2], 1.0f}, {n[0], n[1], n[2], 0.0f}, {a[0], a[1], a[2], 1.0f}};
+        triangles[i] = {{p[0], p[1], p[2], 0.0f},
+                        {p[3] - p[0], p[4] - p[1], p[5] - p[2], 0.0f},
+                        {p[6] - p[0], p[7] - p[1], p[8] - p[2], 0.0f}};
+        shading[i] = {{n[0], n[1], n[2], 0.0f}, {a[0], a[1], a[2], 1.0f}};
+    }
+    std::vector<Object> objects(object_count);
+    for (uint32_t k = 0; k < object_count; ++k) {
+        const float* s = spheres + size_t(k) * 4;
+        if (!finite3(s) || !(s[3] >= 0.0f && std::isfinite(s[3])))
+            fail(HVK_ERROR_INVALID_ARGUMENT, "object " + std::to_string(k) + " has a non-finite bounding sphere");
+        // The cull must never reject a segment that hits the object, whatever float rounding does
+        // in hit_sphere(): pad by a relative margin far above its error (a few ulps of the
+        // largest coordinate involved).
+        const float centre_mag = std::max({std::fabs(s[0]), std::fabs(s[1]), std::fabs(s[2])});
+        const float pad = 1e-5f * (s[3] + std::max(centre_mag, max_abs));
+        objects[k] = {{s[0], s[1], s[2], s[3] + pad}, {ranges[2 * k], ranges[2 * k + 1], 0, 0}};
+    }
+
+    frame_.reset();  // a configuration refers to the old scene's buffers
+    auto scene = std::make_unique<SceneBuffers>();
+    scene->vertices = make_uploaded_buffer(ctx_, vertices.data(), vertices.size() * sizeof(RasterVertex),
+                                           VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
+    scene->triangles = make_uploaded_buffer(ctx_, triangles.data(), triangle_bytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    scene->objects =
+        make_uploaded_buffer(ctx_, objects.data(), objects.size() * sizeof(Object), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    scene->tri_shading = make_uploaded_buffer(ctx_, shading.data(), shading.size() * sizeof(TriShading),
+                                              VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    scene->triangle_count = triangle_count;
+    scene->object_count = object_count;
+    scene_ = std::move(scene);
+    return ms_since(t0);
+}
+
+double Renderer::configure(const hvk_config& cfg) {
+    if (!scene_) fail(HVK_ERROR_INVALID_ARGUMENT, "configure before set_scene");
+    check_config(cfg, ctx_.info());
+    const FrameParams params = frame_params(cfg, *scene_);
+
+    // Refuse before allocating when the images alone cannot fit (an absurd resolution).
+    const uint64_t pixels = uint64_t(cfg.width) * cfg.height;
+    const uint64_t image_bytes = pixels * (kGBufferTargets * 16 + 4 + 4 + 4 + 4);
+    if (ctx_.info().device_local_heap_bytes != 0 && image_bytes > ctx_.info().device_local_heap_bytes)
+        fail(HVK_ERROR_OUT_OF_MEMORY, "resolution " + std::to_string(cfg.width) + "x" + std::to_string(cfg.height) +
+                                          " needs " + std::to_string(image_bytes >> 20) + " MiB of images, above the " +
+                                          std::to_string(ctx_.info().device_local_heap_bytes >> 20) +
+                                          " MiB device heap");
+
+    frame_.reset();
+    auto f = std::make_unique<FrameResources>();
+    f->cfg = cfg;
+    f->device = ctx_.device();
+    f->pool = ctx_.command_pool();
+    const bool raster = cfg.primary == HVK_PRIMARY_RASTER;
+    const uint32_t w = cfg.width, h = cfg.height;
+    const VkImageUsageFlags gbuffer_usage = VK_IMAGE_USAGE_STORAGE_BIT | VK_IMAGE_USAGE_TRANSFER_SRC_BIT |
+                                            (raster ? VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT : 0);
+    f->position = make_image(ctx_, w, h, kGBufferFormat, 16, gbuffer_usage, VK_IMAGE_ASPECT_COLOR_BIT);
+    f->normal = make_image(ctx_, w, h, kGBufferFormat, 16, gbuffer_usage, VK_IMAGE_ASPECT_COLOR_BIT);
+    f->phong = make_image(ctx_, w, h, kGBufferFormat, 16, gbuffer_usage, VK_IMAGE_ASPECT_COLOR_BIT);
+    f->ambient = make_image(ctx_, w, h, kGBufferFormat, 16, gbuffer_usage, VK_IMAGE_ASPECT_COLOR_BIT);
+    const VkImageUsageFlags out_usage = VK_IMAGE_USAGE_STORAGE_BIT | VK_IMAGE_USAGE_TRANSFER_SRC_BIT;
+    f->shadow = make_image(ctx_, w, h, VK_FORMAT_R32_SFLOAT, 4, out_usage, VK_IMAGE_ASPECT_COLOR_BIT);
+    f->final_image = make_image(ctx_, w, h, VK_FORMAT_R8G8B8A8_UNORM, 4, out_usage, VK_IMAGE_ASPECT_COLOR_BIT);
+    if (raster)
+        f->depth = make_image(ctx_, w, h, kDepthFormat, 4, VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT,
+                              VK_IMAGE_ASPECT_DEPTH_BIT);
+    f->frame_ubo = make_buffer(ctx_, sizeof(FrameParams), VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, true);
+    std::memcpy(f->frame_ubo.mapped, &params, sizeof params);
+    f->test_counts = make_buffer(ctx_, pixels * sizeof(uint32_t),
+                                 VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT, false);
+    ctx_.run_once([&](VkCommandBuffer cmd) {
+        to_general_layout(cmd, {&f->position, &f->normal, &f->phong, &f->ambient, &f->shadow, &f->final_image});
+    });
+
+    // Descriptors: one set holds the whole binding table.
+    std::array<VkDescriptorPoolSize, 3> sizes{{{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 1},
+                                               {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 4},
+                                               {VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 6}}};
+    VkDescriptorPoolCreateInfo pool_info{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
+    pool_info.maxSets = 1;
+    pool_info.poolSizeCount = static_cast<uint32_t>(sizes.size());
+    pool_info.pPoolSizes = sizes.data();
+    VkDescriptorPool pool = VK_NULL_HANDLE;
+    VK_CHECK(vkCreateDescriptorPool(ctx_.device(), &pool_info, nullptr, &pool));
+    f->descriptor_pool = UniqueDescriptorPool(ctx_.device(), pool);
+    VkDescriptorSetLayout layout = set_layout_;
+    VkDescriptorSetAllocateInfo set_info{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
+    set_info.descriptorPool = pool;
+    set_info.descriptorSetCount = 1;
+    set_info.pSetLayouts = &layout;
+    VK_CHECK(vkAllocateDescriptorSets(ctx_.device(), &set_info, &f->set));
+
+    std::array<VkDescriptorBufferInfo, kBindingCount> buffer_infos{};
+    std::array<VkDescriptorImageInfo, kBindingCount> image_infos{};
+    std::array<VkWriteDescriptorSet, kBindingCount> writes{};
+    auto buffer_of = [&](uint32_t b) -> const Buffer& {
+        switch (b) {
+            case kFrame: return f->frame_ubo;
+            case kTriangles: return scene_->triangles;
+            case kObjects: return scene_->objects;
+            case kTestCounts: return f->test_counts;
+            default: return scene_->tri_shading;
+        }
+    };
+    auto image_of = [&](uint32_t b) -> const Image& {
+        switch (b) {
+            case kPosition: return f->position;
+            case kNormal: return f->normal;
+            case kShadow: return f->shadow;
+            case kPhong: return f->phong;
+            case kAmbient: return f->ambient;
+            default: return f->final_image;
+        }
+    };
+    for (uint32_t b = 0; b < kBindingCount; ++b) {
+        writes[b] = {VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
+        writes[b].dstSet = f->set;
+        writes[b].dstBinding = b;
+        writes[b].descriptorCount = 1;
+        writes[b].descriptorType = binding_type(b);
+        if (writes[b].descriptorType == VK_DESCRIPTOR_TYPE_STORAGE_IMAGE) {
+            image_infos[b] = {VK_NULL_HANDLE, image_of(b).view, VK_IMAGE_LAYOUT_GENERAL};
+            writes[b].pImageInfo = &image_infos[b];
+        } else {
+            buffer_infos[b] = {buffer_of(b).buffer, 0, VK_WHOLE_SIZE};
+            writes[b].pBufferInfo = &buffer_infos[b];
+        }
+    }
+    vkUpdateDescriptorSets(ctx_.device(), kBindingCount, writes.data(), 0, nullptr);
+
+    if (raster) {
+        std::array<VkImageView, kGBufferTargets + 1> views{f->position.view, f->normal.view, f->phong.view,
+                                                           f->ambient.view, f->depth.view};
+        VkFramebufferCreateInfo fb{VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO};
+        fb.renderPass = render_pass_;
+        fb.attachmentCount = static_cast<uint32_t>(views.size());
+        fb.pAttachments = views.data();
+        fb.width = w;
+        fb.height = h;
+        fb.layers = 1;
+        VkFramebuffer framebuffer = VK_NULL_HANDLE;
+        VK_CHECK(vkCreateFramebuffer(ctx_.device(), &fb, nullptr, &framebuffer));
+        f->framebuffer = UniqueFramebuffer(ctx_.device(), framebuffer);
+    }
+
+    VkQueryPoolCreateInfo query{VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO};
+    query.queryType = VK_QUERY_TYPE_TIMESTAMP;
+    query.queryCount = kTimestamps;
+    VkQueryPool query_pool = VK_NULL_HANDLE;
+    VK_CHECK(vkCreateQueryPool(ctx_.device(), &query, nullptr, &query_pool));
+    f->timestamps = UniqueQueryPool(ctx_.device(), query_pool);
+    VkFenceCreateInfo fence_info{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
+    VkFence fence = VK_NULL_HANDLE;
+    VK_CHECK(vkCreateFence(ctx_.device(), &fence_info, nullptr, &fence));
+    f->fence = UniqueFence(ctx_.device(), fence);
+
+    // Pipeline creation is timed on its own: lavapipe JIT-compiles every shader here.
+    const auto t0 = std::chrono::steady_clock::now();
+    f->gbuffer_pipeline =
+        raster ? make_raster_pipeline(ctx_, pipeline_layout_, render_pass_)
+               : make_compute_pipeline(ctx_, pipeline_layout_, primary_comp_spirv(), {{kSpecAccel, cfg.accel}});
+    f->shadow_pipeline = make_compute_pipeline(ctx_, pipeline_layout_, shadow_comp_spirv(),
+                                               {{kSpecSpp, cfg.spp}, {kSpecAccel, cfg.accel}, {kSpecCountTests, 0}});
+    f->composite_pipeline = make_compute_pipeline(ctx_, pipeline_layout_, composite_comp_spirv(), {});
+    const double pipeline_ms = ms_since(t0);
+
+    VkCommandBufferAllocateInfo alloc{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
+    alloc.commandPool = ctx_.command_pool();
+    alloc.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+    alloc.commandBufferCount = 1;
+    VK_CHECK(vkAllocateCommandBuffers(ctx_.device(), &alloc, &f->cmd));
+    record(*f);
+    frame_ = std::move(f);
+    return pipeline_ms;
+}
+
+void Renderer::record(FrameResources& f) const {
+    const uint32_t groups_x = (f.cfg.width + kLocalSize - 1) / kLocalSize;
+    const uint32_t groups_y = (f.cfg.height + kLocalSize - 1) / kLocalSize;
+    VkCommandBuffer cmd = f.cmd;
+    VkCommandBufferBeginInfo begin{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
+    VK_CHECK(vkBeginCommandBuffer(cmd, &begin));
+    vkCmdResetQueryPool(cmd, f.timestamps, 0, kTimestamps);
+    // The previous frame (or a read-back) may still be reading or writing the images this frame
+    // writes: order all of it before this frame's first pass.
+    memory_barrier(cmd,
+                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT |
+                       VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
+                   VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT,
+                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
+                   VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT);
+    vkCmdWriteTimestamp(cmd, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, f.timestamps, 0);
+
+    // Pass 1: G-buffer, by raster or by primary rays.
+    if (f.cfg.primary == HVK_PRIMARY_RASTER) {
+        std::array<VkClearValue, kGBufferTargets + 1> clears{};
+        clears[kGBufferTargets].depthStencil = {1.0f, 0};
+        VkRenderPassBeginInfo rp{VK_STRUCTURE_TYPE_RENDER_PASS_BEGIN_INFO};
+        rp.renderPass = render_pass_;
+        rp.framebuffer = f.framebuffer;
+        rp.renderArea = {{0, 0}, {f.cfg.width, f.cfg.height}};
+        rp.clearValueCount = static_cast<uint32_t>(clears.size());
+        rp.pClearValues = clears.data();
+        vkCmdBeginRenderPass(cmd, &rp, VK_SUBPASS_CONTENTS_INLINE);
+        VkViewport viewport{0.0f, 0.0f, float(f.cfg.width), float(f.cfg.height), 0.0f, 1.0f};
+        VkRect2D scissor{{0, 0}, {f.cfg.width, f.cfg.height}};
+        vkCmdSetViewport(cmd, 0, 1, &viewport);
+        vkCmdSetScissor(cmd, 0, 1, &scissor);
+        vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, f.gbuffer_pipeline);
+        vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline_layout_, 0, 1, &f.set, 0, nullptr);
+        VkDeviceSize offset = 0;
+        VkBuffer vb = scene_->vertices.buffer;
+        vkCmdBindVertexBuffers(cmd, 0, 1, &vb, &offset);
+        vkCmdDraw(cmd, scene_->triangle_count * 3, 1, 0, 0);
+        vkCmdEndRenderPass(cmd);
+    } else {
+        vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, f.gbuffer_pipeline);
+        vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_, 0, 1, &f.set, 0, nullptr);
+        vkCmdDispatch(cmd, groups_x, groups_y, 1);
+    }
+    vkCmdWriteTimestamp(cmd, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, f.timestamps, 1);
+    memory_barrier(cmd, VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                   VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT | VK_ACCESS_SHADER_WRITE_BIT,
+                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+
+    // Pass 2: shadow rays.
+    vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, f.shadow_pipeline);
+    vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_, 0, 1, &f.set, 0, nullptr);
+    vkCmdDispatch(cmd, groups_x, groups_y, 1);
+    vkCmdWriteTimestamp(cmd, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, f.timestamps, 2);
+    memory_barrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+
+    // Pass 3: composite.
+    vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, f.composite_pipeline);
+    vkCmdDispatch(cmd, groups_x, groups_y, 1);
+    vkCmdWriteTimestamp(cmd, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, f.timestamps, 3);
+    VK_CHECK(vkEndCommandBuffer(cmd));
+}
+
+void Renderer::render(uint32_t frames, hvk_frame_timing* timings) {
+    if (!frame_) fail(HVK_ERROR_INVALID_ARGUMENT, "render before configure");
+    FrameResources& f = *frame_;
+    const uint32_t valid_bits = ctx_.info().timestamp_valid_bits;
+    const uint64_t mask = valid_bits >= 64 ? ~0ull : ((1ull << valid_bits) - 1);
+    const double ns = ctx_.info().timestamp_period_ns;
+    VkFence fence = f.fence;
+    for (uint32_t i = 0; i < frames; ++i) {
+        VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+        submit.commandBufferCount = 1;
+        submit.pCommandBuffers = &f.cmd;
+        VK_CHECK(vkResetFences(ctx_.device(), 1, &fence));
+        const auto t0 = std::chrono::steady_clock::now();
+        VK_CHECK(vkQueueSubmit(ctx_.queue(), 1, &submit, fence));
+        VK_CHECK(vkWaitForFences(ctx_.device(), 1, &fence, VK_TRUE, UINT64_MAX));
+        const double wall = ms_since(t0);
+        f.rendered = true;
+        std::array<uint64_t, kTimestamps> t{};
+        VK_CHECK(vkGetQueryPoolResults(ctx_.device(), f.timestamps, 0, kTimestamps, sizeof t, t.data(),
+                                       sizeof(uint64_t), VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT));
+        auto span_ms = [&](uint32_t a, uint32_t b) { return double((t[b] - t[a]) & mask) * ns * 1e-6; };
+        if (timings != nullptr) timings[i] = {span_ms(0, 1), span_ms(1, 2), span_ms(2, 3), span_ms(0, 3), wall};
+    }
+}
+
+const FrameResources& Renderer::rendered_frame() const {
+    if (!frame_ || !frame_->rendered) fail(HVK_ERROR_INVALID_ARGUMENT, "no frame rendered yet");
+    return *frame_;
+}
+
+void Renderer::count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays) {
+    rendered_frame();
+    FrameResources& f = *frame_;
+    if (!f.shadow_count_pipeline)
+        f.shadow_count_pipeline =
+            make_compute_pipeline(ctx_, pipeline_layout_, shadow_comp_spirv(),
+                                  {{kSpecSpp, f.cfg.spp}, {kSpecAccel, f.cfg.accel}, {kSpecCountTests, 1}});
+    ctx_.run_once([&](VkCommandBuffer cmd) {
+        memory_barrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
+                       VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                       VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
+        vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, f.shadow_count_pipeline);
+        vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_, 0, 1, &f.set, 0, nullptr);
+        vkCmdDispatch(cmd, (f.cfg.width + kLocalSize - 1) / kLocalSize, (f.cfg.height + kLocalSize - 1) / kLocalSize,
+                      1);
+    });
+    const size_t pixels = size_t(f.cfg.width) * f.cfg.height;
+    std::vector<uint32_t> counts(f.test_counts.size / sizeof(uint32_t));
+    read_buffer(ctx_, f.test_counts, counts.data());
+    std::vector<float> position(pixels * 4);
+    read_image(ctx_, f.position, position.data());
+    uint64_t tests = 0, surfaces = 0;
+    for (size_t i = 0; i < pixels; ++i) {
+        tests += counts[i];
+        surfaces += position[4 * i + 3] != 0.0f;
+    }
+    *triangle_tests = tests;
+    *shadow_rays = surfaces * f.cfg.spp;
+}
+
+void Renderer::read_shadow(float* out) const { read_image(ctx_, rendered_frame().shadow, out); }
+
+void Renderer::read_gbuffer(float* position, float* normal) const {
+    const FrameResources& f = rendered_frame();
+    read_image(ctx_, f.position, position);
+    read_image(ctx_, f.normal, normal);
+}
+
+void Renderer::read_final(uint8_t* rgba) const { read_image(ctx_, rendered_frame().final_image, rgba); }
+
+}  // namespace hvk

@@ -1,0 +1,56 @@
+// The frame: raster (or primary-ray) pass -> shadow pass -> composite pass, recorded once per
+// configuration into one command buffer and submitted per frame, with a timestamp between passes.
+#pragma once
+#include <vulkan/vulkan.h>
+
+#include <memory>
+
+#include "buffers.hpp"
+#include "context.hpp"
+#include "hybridvk.h"
+#include "layouts.hpp"
+
+namespace hvk {
+
+// Scene data on the device. The shadow pass binds `triangles` and `objects` only.
+struct SceneBuffers {
+    Buffer vertices;     // RasterVertex per corner: raster pass input
+    Buffer triangles;    // ShadowTriangle per triangle: positions for every ray test
+    Buffer objects;      // Object per object: bounding spheres and triangle ranges
+    Buffer tri_shading;  // TriShading per triangle: primary-ray shading at the hit
+    uint32_t triangle_count = 0;
+    uint32_t object_count = 0;
+};
+
+// Everything that depends on one configuration (resolution, spp, modes, camera).
+struct FrameResources;
+
+class Renderer {
+ public:
+    explicit Renderer(const Context& ctx);
+    ~Renderer();
+    Renderer(const Renderer&) = delete;
+    Renderer& operator=(const Renderer&) = delete;
+
+    double set_scene(const float* positions, const float* normals, const float* albedo, uint32_t triangle_count,
+                     const float* spheres, const uint32_t* ranges, uint32_t object_count);
+    double configure(const hvk_config& cfg);
+    void render(uint32_t frames, hvk_frame_timing* timings);
+    void count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays);
+    void read_shadow(float* out) const;
+    void read_gbuffer(float* position, float* normal) const;
+    void read_final(uint8_t* rgba) const;
+
+ private:
+    const FrameResources& rendered_frame() const;
+    void record(FrameResources& f) const;
+
+    const Context& ctx_;
+    UniqueDescriptorSetLayout set_layout_;
+    UniquePipelineLayout pipeline_layout_;
+    UniqueRenderPass render_pass_;
+    std::unique_ptr<SceneBuffers> scene_;
+    std::unique_ptr<FrameResources> frame_;
+};
+
+}  // namespace hvk

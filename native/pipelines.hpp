@@ -1,0 +1,34 @@
+// Pipelines: the shared descriptor layout, compute pipelines with specialization constants, and
+// the raster pipeline with its render pass.
+#pragma once
+#include <vulkan/vulkan.h>
+
+#include <vector>
+
+#include "context.hpp"
+#include "handle.hpp"
+#include "shaders.hpp"
+
+namespace hvk {
+
+VkDescriptorType binding_type(uint32_t binding);  // of the shared binding table (layouts.hpp)
+UniqueDescriptorSetLayout make_binding_table_layout(const Context& ctx);
+UniquePipelineLayout make_pipeline_layout(const Context& ctx, VkDescriptorSetLayout set_layout);
+
+// Specialization constant `id` gets `value` (all ours are 32-bit: uint or bool).
+struct Specialization {
+    uint32_t id;
+    uint32_t value;
+};
+UniquePipeline make_compute_pipeline(const Context& ctx, VkPipelineLayout layout, Spirv code,
+                                     const std::vector<Specialization>& constants);
+
+// G-buffer formats, in attachment order: position, normal, phong, ambient; then depth.
+constexpr VkFormat kGBufferFormat = VK_FORMAT_R32G32B32A32_SFLOAT;
+constexpr uint32_t kGBufferTargets = 4;
+constexpr VkFormat kDepthFormat = VK_FORMAT_D32_SFLOAT;
+
+UniqueRenderPass make_gbuffer_render_pass(const Context& ctx);
+UniquePipeline make_raster_pipeline(const Context& ctx, VkPipelineLayout layout, VkRenderPass pass);
+
+}  // namespace hvk

@@ -1,0 +1,40 @@
+"""Shared fixtures. Every test that touches Vulkan does so through `renderer`, which has the
+Khronos validation layer (with synchronization validation) on; any message fails the test."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+
+import pytest
+
+from hybrid_vk.native import Renderer
+from hybrid_vk.scene import Scene, thesis_scene
+
+# Pin lavapipe and keep its shader cache out of the results.
+os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
+
+
+@pytest.fixture(scope="session")
+def _session_renderer() -> Iterator[Renderer]:
+    with Renderer(device=int(os.environ.get("HYBRIDVK_TEST_DEVICE", "-1")), validation=2) as r:
+        yield r
+
+
+@pytest.fixture
+def renderer(_session_renderer: Renderer) -> Iterator[Renderer]:
+    before, _ = _session_renderer.validation_messages()
+    yield _session_renderer
+    after, first = _session_renderer.validation_messages()
+    assert after == before, f"{after - before} validation message(s); first of the session: {first}"
+
+
+def upload(r: Renderer, scene: Scene) -> float:
+    return r.set_scene(
+        scene.triangles(), scene.face_normals(), scene.albedo, scene.object_spheres(), scene.object_ranges
+    )
+
+
+@pytest.fixture(scope="session")
+def step_scenes() -> dict[int, Scene]:
+    return {k: thesis_scene(k, seed=1) for k in range(1, 5)}

@@ -1,0 +1,182 @@
+"""The CLI end to end, in subprocesses with the validation layer on (HYBRIDVK_VALIDATION=2: any
+message makes the command fail). Bad input must give one line on stderr and exit code 2."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybrid_vk.bench import CSV_COLUMNS
+
+
+def hybridvk(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, HYBRIDVK_VALIDATION="2", MESA_SHADER_CACHE_DISABLE="true")
+    # cwd is a scratch folder so the installed package is imported, not the source tree.
+    command = [sys.executable, "-m", "hybrid_vk.cli", *args]
+    return subprocess.run(command, cwd=cwd, env=env, capture_output=True, check=False, text=True, timeout=300)
+
+
+def assert_usage_error(p: subprocess.CompletedProcess[str], needle: str) -> None:
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1, p.stderr
+    assert lines[0].startswith("hybridvk: error:"), p.stderr
+    assert needle in lines[0], p.stderr
+    assert "Traceback" not in p.stderr
+    assert p.stdout == ""
+
+
+def write_obj(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--res", "640x"], "640x"),
+        (["--res", "0x480"], "0x480"),
+        (["--res", "-1x2"], "-1x2"),
+        (["--res", "abc"], "abc"),
+        (["--res", "320x240,"], "''"),
+        (["--res", "20000x100"], "maxImageDimension2D"),
+        (["--steps", "0"], "--steps 0"),
+        (["--steps", "1000"], "--steps 1000"),
+        (["--steps", "x"], "'x'"),
+        (["--spp", "0"], "--spp 0"),
+        (["--spp", "-3"], "--spp -3"),
+        (["--frames", "0"], "--frames 0"),
+        (["--accel", "kdtree"], "kdtree"),
+        (["--primary", "magic"], "magic"),
+        (["--seed", "-1"], "--seed -1"),
+        (["--device", "no-such-gpu"], "no-such-gpu"),
+        (["--device", "99"], "99"),
+        (["--mesh", "missing.obj"], "missing.obj"),
+        (["--bogus"], "--bogus"),
+    ],
+)
+def test_bench_rejects_bad_input(tmp_path: Path, args: list[str], needle: str) -> None:
+    out = tmp_path / "out"
+    p = hybridvk(["bench", "--frames", "1", "--warmup", "0", "--steps", "1", "--res", "16x12", "--out", str(out),
+                  *args], tmp_path)  # fmt: skip
+    assert_usage_error(p, needle)
+    assert not out.exists() or not any(out.iterdir()), "nothing may be written on bad input"
+
+
+@pytest.mark.parametrize(
+    ("name", "content", "needle"),
+    [
+        ("empty.obj", "", "empty"),
+        ("garbage.obj", "\x00\x01 not a mesh \xff\n" * 20, "garbage.obj"),
+        ("nan.obj", "v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n", "non-finite"),
+        ("inf.obj", "v 0 0 0\nv 1 0 inf\nv 0 1 0\nf 1 2 3\n", "non-finite"),
+        ("truncated.stl", "solid x\n facet normal 0 0 1\n  outer loop\n   vertex 0 0", "truncated.stl"),
+        ("points.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+         "property float z\nend_header\n0 0 0\n", "points.ply"),
+    ],
+)  # fmt: skip
+def test_bad_mesh_files(tmp_path: Path, name: str, content: str, needle: str) -> None:
+    mesh = write_obj(tmp_path / name, content)
+    out = tmp_path / "out"
+    p = hybridvk(["bench", "--mesh", str(mesh), "--res", "16x12", "--frames", "1", "--out", str(out)], tmp_path)
+    assert_usage_error(p, needle)
+    assert not out.exists()
+
+
+def test_render_rejects_wrong_suffix(tmp_path: Path) -> None:
+    assert_usage_error(hybridvk(["render", "--res", "16x12", "--shadow-out", "s.png"], tmp_path), "s.png")
+    assert_usage_error(hybridvk(["render", "--res", "16x12,32x24"], tmp_path), "one resolution")
+
+
+def test_scene_rejects_bad_export(tmp_path: Path) -> None:
+    assert_usage_error(hybridvk(["scene", "--step", "1", "--export", str(tmp_path / "s.txt")], tmp_path), ".txt")
+    assert not (tmp_path / "s.txt").exists()
+
+
+def test_bench_writes_csv_plot_and_table(tmp_path: Path) -> None:
+    out = tmp_path / "res"
+    p = hybridvk(["bench", "--res", "32x24,48x36", "--steps", "2", "--frames", "3", "--warmup", "1", "--out",
+                  str(out)], tmp_path)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    csvs = sorted(out.glob("bench-*.csv"))
+    pngs = sorted(out.glob("bench-*.png"))
+    assert len(csvs) == 1 and len(pngs) == 1
+    assert not list(out.glob(".*")), "no temporary files may remain"
+    with open(csvs[0]) as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0].keys()) == CSV_COLUMNS
+    assert len(rows) == 2 * 2 * 2  # resolutions x steps x accel
+    for r in rows:
+        assert r["device"] and r["driver"] and r["commit"] and r["date"]
+        assert float(r["fps"]) > 0 and float(r["frame_ms_p5"]) <= float(r["frame_ms"]) <= float(r["frame_ms_p95"])
+        assert int(r["shadow_rays"]) == int(r["width"]) * int(r["height"]) * 3  # the camera sees walls everywhere
+        assert int(r["ray_triangle_tests"]) > 0
+    none = {(r["width"], r["step"]): r for r in rows if r["accel"] == "none"}
+    for r in rows:
+        if r["accel"] == "spheres":  # the cull can only remove tests
+            assert int(r["ray_triangle_tests"]) < int(none[(r["width"], r["step"])]["ray_triangle_tests"])
+    table = p.stdout.strip().splitlines()
+    assert table[0].split()[:3] == ["res", "step", "triangles"] and len(table) == 1 + len(rows)
+
+
+def test_bench_compare_thesis(tmp_path: Path) -> None:
+    p = hybridvk(["bench", "--res", "320x240", "--steps", "1", "--accel", "spheres", "--frames", "1", "--warmup",
+                  "0", "--compare-thesis", "--out", str(tmp_path)], tmp_path)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    assert "422.2" in p.stdout  # the thesis's 320x240 / 24 triangles / spheres figure
+    (comparison,) = tmp_path.glob("bench-*-thesis.csv")
+    with open(comparison) as fh:
+        (row,) = list(csv.DictReader(fh))
+    assert float(row["ratio"]) == pytest.approx(float(row["fps"]) / 422.2, rel=1e-4)
+
+
+def test_render_outputs(tmp_path: Path) -> None:
+    p = hybridvk(["render", "--res", "40x30", "--step", "2", "--spp", "4", "--out", "f.png", "--shadow-out", "s.npy",
+                  "--gbuffer-out", "g.npz"], tmp_path)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    shadow = np.load(tmp_path / "s.npy")
+    assert shadow.shape == (30, 40) and shadow.dtype == np.float32
+    assert np.all((shadow >= 0) & (shadow <= 1)) and np.all(np.isin(shadow * 4, np.arange(5)))
+    g = np.load(tmp_path / "g.npz")
+    assert g["position"].shape == (30, 40, 3) and g["normal"].shape == (30, 40, 3) and g["hit"].dtype == bool
+    assert g["hit"].all()
+    # Row 0 is the top row: the camera looks down into the room, so the bottom row sees the floor
+    # (y = 0) and the top row sees the back wall well above the camera's feet.
+    assert np.allclose(g["position"][-1, :, 1], 0.0, atol=1e-4)
+    assert (g["position"][0, :, 1] > 3.0).all()
+    import matplotlib.image
+
+    img = matplotlib.image.imread(tmp_path / "f.png")
+    assert img.shape[:2] == (30, 40)
+
+
+def test_scene_export(tmp_path: Path) -> None:
+    assert hybridvk(["scene", "--step", "3", "--export", "s.npz"], tmp_path).returncode == 0
+    assert hybridvk(["scene", "--step", "3", "--export", "s.obj"], tmp_path).returncode == 0
+    z = np.load(tmp_path / "s.npz")
+    assert z["vertices"].dtype == np.float32 and z["vertices"].shape[1] == 3
+    assert z["faces"].dtype == np.int32 and z["faces"].shape == (12 + 216, 3)
+    for key in ("camera_eye", "camera_target", "camera_up", "camera_fov_y_deg", "light_center", "light_radius"):
+        assert key in z
+    import trimesh
+
+    m = trimesh.load(tmp_path / "s.obj", force="mesh", process=False)
+    assert len(m.faces) == 228 and np.allclose(m.vertices, z["vertices"], atol=1e-6)
+
+
+def test_info(tmp_path: Path) -> None:
+    p = hybridvk(["info"], tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "maxStorageBufferRange" in p.stdout and "driver:" in p.stdout and "<- chosen" in p.stdout
+
+
+def test_help_everywhere(tmp_path: Path) -> None:
+    for verb in ([], ["bench"], ["render"], ["scene"], ["info"]):
+        p = hybridvk([*verb, "--help"], tmp_path)
+        assert p.returncode == 0 and "usage:" in p.stdout
