@@ -1,0 +1,284 @@
+"""Independent float64 CPU reference of what the GPU passes compute, for the correctness tests.
+
+Everything here is brute force NumPy in float64, written from the shader sources' rules rather
+than from the native code, so an agreement between the two is evidence, not an echo:
+
+* ``pcg4d`` is the integer hash of glsl/common/rng.glsl, bit for bit;
+* ``volume_samples`` rebuilds every light sample point of shadow.comp from that hash;
+* ``first_hit`` / ``closest_hit`` are Moller-Trumbore with exactly the rules of
+  glsl/common/intersect.glsl (det == 0 misses, u in [0, 1], v >= 0, u + v <= 1, 0 < t < tmax);
+* ``shadow_factor_reference`` and ``count_tests_*`` follow shadow.comp and trace.glsl;
+* ``camera_rays`` / ``primary_reference`` follow frame_params (native/passes.cpp) and primary.comp.
+
+Arrays in, arrays out, no state. Rows are image rows with row 0 at the top, columns are x.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+import numpy.typing as npt
+
+F64 = npt.NDArray[np.float64]
+U32 = npt.NDArray[np.uint32]
+I64 = npt.NDArray[np.int64]
+Bool = npt.NDArray[np.bool_]
+
+# Ray-triangle pairs evaluated per NumPy step: each temporary is CHUNK_PAIRS float64s (2 MiB),
+# big enough to amortise NumPy's per-call overhead, small enough that the couple of dozen live
+# temporaries of one step stay around 50 MiB whatever the scene size.
+CHUNK_PAIRS = 1 << 18
+TRIANGLE_CHUNK = 128  # triangles per step; rays per step is CHUNK_PAIRS // TRIANGLE_CHUNK
+
+
+def pcg4d(x: npt.ArrayLike, y: npt.ArrayLike, s: npt.ArrayLike, seed: npt.ArrayLike) -> tuple[U32, U32, U32, U32]:
+    """pcg4d(uvec4(x, y, s, seed)) of rng.glsl (Jarzynski & Olano 2020), broadcast over the inputs.
+
+    GLSL uint arithmetic wraps modulo 2^32; numpy uint32 arrays do the same. Inputs are reduced
+    modulo 2^32 first, as a GLSL uvec4 constructor would.
+    """
+    lanes = np.broadcast_arrays(*(np.asarray(a, dtype=np.int64) & 0xFFFFFFFF for a in (x, y, s, seed)))
+    vx, vy, vz, vw = (np.array(a, dtype=np.uint32, ndmin=1) for a in lanes)  # ndmin: arrays, never scalars
+    mul, inc, sixteen = np.uint32(1664525), np.uint32(1013904223), np.uint32(16)
+    # Arrays wrap silently; errstate also covers any scalar path so no warning can leak.
+    with np.errstate(over="ignore"):
+        vx, vy, vz, vw = (v * mul + inc for v in (vx, vy, vz, vw))
+        # The four updates are sequential in GLSL: each uses the lanes already updated.
+        vx = vx + vy * vw
+        vy = vy + vz * vx
+        vz = vz + vx * vy
+        vw = vw + vy * vz
+        vx, vy, vz, vw = (v ^ (v >> sixteen) for v in (vx, vy, vz, vw))
+        vx = vx + vy * vw
+        vy = vy + vz * vx
+        vz = vz + vx * vy
+        vw = vw + vy * vz
+    shape = lanes[0].shape
+    return vx.reshape(shape), vy.reshape(shape), vz.reshape(shape), vw.reshape(shape)
+
+
+def volume_samples(width: int, height: int, spp: int, seed: int, *, center: npt.ArrayLike, radius: float) -> F64:
+    """(H, W, spp, 3) light sample points of sampler ``volume``, as shadow.comp draws them."""
+    rows, cols, samples = np.meshgrid(np.arange(height), np.arange(width), np.arange(spp), indexing="ij")
+    hx, hy, hz, _ = pcg4d(cols, rows, samples, seed)
+    # unit_floats: the top 24 bits, so u is exact in float32 and float64 alike.
+    ux, uy, uz = (np.right_shift(h, np.uint32(8)).astype(np.float64) * 2.0**-24 for h in (hx, hy, hz))
+    z = 1.0 - 2.0 * uy
+    sxy = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+    phi = 2.0 * np.pi * uz
+    direction = np.stack([sxy * np.cos(phi), sxy * np.sin(phi), z], axis=-1)
+    scale = float(radius) * np.cbrt(ux)
+    points: F64 = np.asarray(center, dtype=np.float64) + scale[..., None] * direction
+    return points
+
+
+def _edges(triangles: npt.ArrayLike) -> tuple[F64, F64, F64]:
+    tri = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
+    # Edges from the float32 corners in float64: exact, unlike the host's float32 subtraction.
+    return tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+
+
+def _segment_t(o: F64, d: F64, v0: F64, e1: F64, e2: F64) -> F64:
+    """(R, T) Moller-Trumbore distances; NaN where intersect.glsl's barycentric tests reject.
+
+    Written per component so every temporary is one (R, T) array, not (R, T, 3).
+    """
+    dx, dy, dz = (d[:, k, None] for k in range(3))
+    ax, ay, az = (e1[None, :, k] for k in range(3))
+    bx, by, bz = (e2[None, :, k] for k in range(3))
+    px, py, pz = dy * bz - dz * by, dz * bx - dx * bz, dx * by - dy * bx  # p = d x e2
+    det = ax * px + ay * py + az * pz
+    nonzero = det != 0.0  # exact test, like the shader: no epsilon
+    inv = 1.0 / np.where(nonzero, det, 1.0)
+    sx, sy, sz = (o[:, k, None] - v0[None, :, k] for k in range(3))
+    u = (sx * px + sy * py + sz * pz) * inv
+    qx, qy, qz = sy * az - sz * ay, sz * ax - sx * az, sx * ay - sy * ax  # q = s x e1
+    v = (dx * qx + dy * qy + dz * qz) * inv
+    t = (bx * qx + by * qy + bz * qz) * inv
+    inside = nonzero & (u >= 0.0) & (u <= 1.0) & (v >= 0.0) & (u + v <= 1.0)
+    return np.where(inside, t, np.nan)
+
+
+def _chunks(n: int, size: int) -> Iterator[tuple[int, int]]:
+    for start in range(0, n, size):
+        yield start, min(n, start + size)
+
+
+def first_hit(triangles: npt.ArrayLike, origins: npt.ArrayLike, dirs: npt.ArrayLike, tmax: float = 1.0) -> I64:
+    """(R,) index of the first triangle, in buffer order, hit with 0 < t < tmax; -1 for none.
+
+    That is the triangle an any-hit loop over the buffer stops at (trace.glsl with ACCEL_NONE).
+    """
+    v0, e1, e2 = _edges(triangles)
+    o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+    d = np.asarray(dirs, dtype=np.float64).reshape(-1, 3)
+    found = np.full(len(o), -1, dtype=np.int64)
+    for r0, r1 in _chunks(len(o), max(1, CHUNK_PAIRS // TRIANGLE_CHUNK)):
+        for t0, t1 in _chunks(len(v0), TRIANGLE_CHUNK):
+            todo = r0 + np.flatnonzero(found[r0:r1] < 0)  # rays already blocked need no more tests
+            if todo.size == 0:
+                break
+            t = _segment_t(o[todo], d[todo], v0[t0:t1], e1[t0:t1], e2[t0:t1])
+            hit = (t > 0.0) & (t < tmax)  # NaN compares false: rejected pairs never hit
+            any_hit = hit.any(axis=1)
+            found[todo[any_hit]] = t0 + hit.argmax(axis=1)[any_hit]
+    return found
+
+
+def closest_hit(triangles: npt.ArrayLike, origins: npt.ArrayLike, dirs: npt.ArrayLike) -> tuple[F64, I64]:
+    """(R,) closest t > 0 and its triangle index; inf and -1 where the ray hits nothing.
+
+    Ties keep the lower index, like trace.glsl's closest-hit loop (it needs t < current tmax).
+    """
+    v0, e1, e2 = _edges(triangles)
+    o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+    d = np.asarray(dirs, dtype=np.float64).reshape(-1, 3)
+    best_t = np.full(len(o), np.inf)
+    best_i = np.full(len(o), -1, dtype=np.int64)
+    for r0, r1 in _chunks(len(o), max(1, CHUNK_PAIRS // TRIANGLE_CHUNK)):
+        for t0, t1 in _chunks(len(v0), TRIANGLE_CHUNK):
+            t = _segment_t(o[r0:r1], d[r0:r1], v0[t0:t1], e1[t0:t1], e2[t0:t1])
+            t = np.where(t > 0.0, t, np.inf)  # NaN and t <= 0 are misses
+            j = t.argmin(axis=1)  # argmin returns the first of equal minima
+            tj = t[np.arange(r1 - r0), j]
+            better = tj < best_t[r0:r1]
+            best_t[r0:r1] = np.where(better, tj, best_t[r0:r1])
+            best_i[r0:r1] = np.where(better, t0 + j, best_i[r0:r1])
+    return best_t, best_i
+
+
+def shadow_first_blockers(triangles: npt.ArrayLike, origins: npt.ArrayLike, targets: npt.ArrayLike) -> I64:
+    """(P, S) first blocking triangle of each segment origin[p] -> target[p, s]; -1 if unblocked."""
+    o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+    tg = np.asarray(targets, dtype=np.float64).reshape(len(o), -1, 3)
+    spp = tg.shape[1]
+    ray_o = np.repeat(o, spp, axis=0)
+    return first_hit(triangles, ray_o, tg.reshape(-1, 3) - ray_o, 1.0).reshape(len(o), spp)
+
+
+def shadow_reference(triangles: npt.ArrayLike, origins: npt.ArrayLike, targets: npt.ArrayLike) -> F64:
+    """(P,) fraction of each origin's segments (to its S targets) blocked by any triangle."""
+    fraction: F64 = (shadow_first_blockers(triangles, origins, targets) >= 0).mean(axis=1)
+    return fraction
+
+
+def shadow_segments(
+    position: npt.ArrayLike,
+    normal: npt.ArrayLike,
+    *,
+    spp: int,
+    seed: int,
+    center: npt.ArrayLike,
+    radius: float,
+    offset: float,
+) -> tuple[Bool, F64, F64]:
+    """(surface mask (H, W), origins (P, 3), targets (P, spp, 3)) of shadow.comp's rays.
+
+    ``position``/``normal`` are the G-buffer, (H, W, 4); a pixel has a surface where position.w
+    != 0. Origins are pushed ``offset`` along the (viewer-facing) normal, as the shader does.
+    """
+    pos = np.asarray(position, dtype=np.float64)
+    nrm = np.asarray(normal, dtype=np.float64)
+    height, width = pos.shape[:2]
+    surface = pos[..., 3] != 0.0
+    origins = pos[surface, :3] + float(offset) * nrm[surface, :3]
+    targets = volume_samples(width, height, spp, seed, center=center, radius=radius)[surface]
+    return surface, origins, targets
+
+
+def shadow_factor_reference(
+    triangles: npt.ArrayLike,
+    position: npt.ArrayLike,
+    normal: npt.ArrayLike,
+    *,
+    spp: int,
+    seed: int,
+    center: npt.ArrayLike,
+    radius: float,
+    offset: float,
+) -> F64:
+    """(H, W) shadow factor of shadow.comp from a G-buffer; 0 where there is no surface."""
+    surface, origins, targets = shadow_segments(
+        position, normal, spp=spp, seed=seed, center=center, radius=radius, offset=offset
+    )
+    out = np.zeros(surface.shape)
+    out[surface] = shadow_reference(triangles, origins, targets)
+    return out
+
+
+def count_tests_none(first_blockers: npt.ArrayLike, triangle_count: int) -> int:
+    """Ray-triangle tests of ACCEL_NONE: a segment tests triangles 0..first blocker, or all of them."""
+    f = np.asarray(first_blockers, dtype=np.int64)
+    return int(np.where(f >= 0, f + 1, triangle_count).sum())
+
+
+def count_tests_spheres(
+    first_blockers: npt.ArrayLike,
+    origins: npt.ArrayLike,
+    targets: npt.ArrayLike,
+    spheres: npt.ArrayLike,
+    ranges: npt.ArrayLike,
+) -> int:
+    """Ray-triangle tests of ACCEL_SPHERES with exact (float64) bounding-sphere culls.
+
+    trace.glsl walks the objects in order and tests every triangle of an object whose sphere the
+    segment t in [0, 1] passes within, stopping at the first hit. Objects are contiguous in buffer
+    order and spheres bound their triangles, so the hit it stops at is the ``first_blockers`` one.
+    """
+    f = np.asarray(first_blockers, dtype=np.int64).reshape(-1)
+    o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+    tg = np.asarray(targets, dtype=np.float64).reshape(len(o), -1, 3)
+    ray_o = np.repeat(o, tg.shape[1], axis=0)
+    d = tg.reshape(-1, 3) - ray_o
+    sph = np.asarray(spheres, dtype=np.float64).reshape(-1, 4)
+    rng = np.asarray(ranges, dtype=np.int64).reshape(-1, 2)
+    # hit_sphere: closest point of the segment to the centre, within the radius (inclusive).
+    oc = sph[None, :, :3] - ray_o[:, None, :]  # (R, K, 3)
+    tc = np.clip(np.einsum("rkc,rc->rk", oc, d) / np.einsum("rc,rc->r", d, d)[:, None], 0.0, 1.0)
+    gap = ray_o[:, None, :] + tc[..., None] * d[:, None, :] - sph[None, :, :3]
+    passes = np.einsum("rkc,rkc->rk", gap, gap) <= sph[None, :, 3] ** 2
+    first, count = rng[:, 0], rng[:, 1]
+    owner = np.searchsorted(first + count, f, side="right")  # object of the blocker (f >= 0)
+    blocked = f >= 0
+    # Objects before the blocker's (all of them if unblocked) cost their whole range when not culled.
+    before = np.arange(len(rng))[None, :] < np.where(blocked, owner, len(rng))[:, None]
+    tests = (passes & before) @ count
+    tests += np.where(blocked, f - first[np.minimum(owner, len(rng) - 1)] + 1, 0)
+    return int(tests.sum())
+
+
+def camera_rays(
+    eye: npt.ArrayLike, target: npt.ArrayLike, up: npt.ArrayLike, fov_y_deg: float, *, width: int, height: int
+) -> F64:
+    """(H, W, 3) unnormalised primary-ray directions through pixel centres (row 0 at the top)."""
+    e, tg, u = (np.asarray(a, dtype=np.float64) for a in (eye, target, up))
+    forward = (tg - e) / np.linalg.norm(tg - e)
+    right = np.cross(forward, u)
+    right /= np.linalg.norm(right)
+    true_up = np.cross(right, forward)
+    tan_half = np.tan(np.radians(fov_y_deg) / 2.0)
+    aspect = width / height
+    ndc_x = (np.arange(width) + 0.5) / width * 2.0 - 1.0
+    ndc_y = (np.arange(height) + 0.5) / height * 2.0 - 1.0
+    # Image y grows downward while world up is +up: hence the minus on the vertical term.
+    dirs: F64 = (
+        forward[None, None, :]
+        + (ndc_x * tan_half * aspect)[None, :, None] * right[None, None, :]
+        - (ndc_y * tan_half)[:, None, None] * true_up[None, None, :]
+    )
+    return dirs
+
+
+def primary_reference(triangles: npt.ArrayLike, eye: npt.ArrayLike, dirs: npt.ArrayLike) -> tuple[F64, I64, F64]:
+    """Closest hits of rays eye + t * dirs[y, x]: t (H, W), triangle (H, W), position (H, W, 3).
+
+    Where a ray hits nothing: t = inf, triangle = -1, position = NaN.
+    """
+    d = np.asarray(dirs, dtype=np.float64)
+    e = np.asarray(eye, dtype=np.float64)
+    flat = d.reshape(-1, 3)
+    t, index = closest_hit(triangles, np.broadcast_to(e, flat.shape), flat)
+    with np.errstate(invalid="ignore"):  # inf * 0 components of misses become NaN, as documented
+        position = e + np.where(np.isfinite(t), t, np.nan)[:, None] * flat
+    return t.reshape(d.shape[:-1]), index.reshape(d.shape[:-1]), position.reshape(d.shape)

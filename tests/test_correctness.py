@@ -1,0 +1,374 @@
+"""The GPU passes against the independent float64 CPU reference (hybrid_vk/reference.py).
+
+The shadow comparisons feed the reference the GPU's own G-buffer, so both sides trace the same
+segments to the same light samples; the shader works in float32, so only knife-edge segments
+(grazing a triangle edge within float32 rounding) may legitimately disagree. Shadow factors are
+multiples of 1/spp, so they are compared exactly, never within a tolerance.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, replace
+
+import numpy as np
+import numpy.typing as npt
+import pytest
+import trimesh
+from conftest import upload
+
+from hybrid_vk import reference as ref
+from hybrid_vk.native import FrameConfig, Renderer
+from hybrid_vk.scene import Scene, frame_config, place_mesh, thesis_scene
+
+STEPS = (1, 2, 3, 4)
+ACCELS = ("none", "spheres")
+PRIMARIES = ("raster", "ray")
+WIDTH, HEIGHT, SPP = 64, 48, 3
+SEED = 7  # not frame_config's default 1, so a seed that is ignored or mis-bound shows
+# Shadow factors must agree exactly on this fraction of pixels: 3 of 3072 may be knife-edge.
+MIN_SHADOW_MATCH = 0.999
+# A test is only meaningful where sample points matter: penumbra pixels (0 < factor < 1) must be
+# ten times the allowed mismatch, so a wrong hash or sampler cannot hide inside the allowance.
+MIN_PENUMBRA = 10 * (1 - MIN_SHADOW_MATCH)
+
+F32 = npt.NDArray[np.float32]
+F64 = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Frame:
+    shadow: F32  # (H, W)
+    position: F32  # (H, W, 4), w = 1 on a surface
+    normal: F32  # (H, W, 4)
+
+
+def _config(
+    scene: Scene,
+    accel: str = "none",
+    primary: str = "raster",
+    *,
+    width: int = WIDTH,
+    height: int = HEIGHT,
+    spp: int = SPP,
+    seed: int = SEED,
+) -> FrameConfig:
+    return frame_config(scene, width, height, spp=spp, accel=accel, primary=primary, seed=seed)
+
+
+def _render(r: Renderer, cfg: FrameConfig) -> Frame:
+    r.configure(cfg)
+    r.render(1)
+    position, normal = r.read_gbuffer()
+    return Frame(r.read_shadow(), position, normal)
+
+
+def _f32(x: float) -> float:
+    return float(np.float32(x))
+
+
+@dataclass(frozen=True)
+class ShadowReference:
+    factor: F64  # (H, W), 0 where no surface
+    surface: npt.NDArray[np.bool_]  # (H, W)
+    origins: F64  # (P, 3)
+    targets: F64  # (P, spp, 3)
+    blockers: npt.NDArray[np.int64]  # (P, spp) first blocking triangle, -1 if none
+
+
+def _shadow_reference(scene: Scene, cfg: FrameConfig, frame: Frame) -> ShadowReference:
+    # The device receives the light and the offset as float32: give the reference the same values.
+    center = tuple(_f32(c) for c in cfg.light_center)
+    surface, origins, targets = ref.shadow_segments(
+        frame.position,
+        frame.normal,
+        spp=cfg.spp,
+        seed=cfg.seed,
+        center=center,
+        radius=_f32(cfg.light_radius),
+        offset=_f32(cfg.shadow_offset),
+    )
+    blockers = ref.shadow_first_blockers(scene.triangles(), origins, targets)
+    factor = np.zeros(surface.shape)
+    factor[surface] = (blockers >= 0).mean(axis=1)
+    return ShadowReference(factor, surface, origins, targets, blockers)
+
+
+def _as_shader_float(factor: F64, spp: int) -> F32:
+    """The factor as shadow.comp stores it: float32(blocked count) / float32(spp)."""
+    return np.rint(factor * spp).astype(np.float32) / np.float32(spp)
+
+
+def _check_shadow(scene: Scene, cfg: FrameConfig, frame: Frame, label: str) -> ShadowReference:
+    expected = _shadow_reference(scene, cfg, frame)
+    match = frame.shadow == _as_shader_float(expected.factor, cfg.spp)
+    penumbra = float(((expected.factor > 0) & (expected.factor < 1)).mean())
+    differ = int((~match).sum())
+    print(f"{label}: {differ} of {match.size} pixels differ ({match.mean():.5f} match), penumbra {penumbra:.4f}")
+    assert penumbra >= MIN_PENUMBRA, f"{label}: too little penumbra ({penumbra:.4f}) for the test to mean anything"
+    assert match.mean() >= MIN_SHADOW_MATCH, f"{label}: only {match.mean():.5f} of pixels match the reference"
+    return expected
+
+
+# --- 1. The hash ------------------------------------------------------------------------------
+
+_MASK = 0xFFFFFFFF
+
+
+def _pcg4d_python(v: tuple[int, ...]) -> tuple[int, int, int, int]:
+    """rng.glsl's pcg4d transcribed into plain Python ints, independent of NumPy."""
+    x, y, z, w = ((a * 1664525 + 1013904223) & _MASK for a in v)
+    x = (x + y * w) & _MASK
+    y = (y + z * x) & _MASK
+    z = (z + x * y) & _MASK
+    w = (w + y * z) & _MASK
+    x, y, z, w = (a ^ (a >> 16) for a in (x, y, z, w))
+    x = (x + y * w) & _MASK
+    y = (y + z * x) & _MASK
+    z = (z + x * y) & _MASK
+    w = (w + y * z) & _MASK
+    return x, y, z, w
+
+
+# Pinned outputs (from _pcg4d_python): a change to either implementation shows here.
+@pytest.mark.parametrize(
+    ("v", "pinned"),
+    [
+        ((0, 0, 0, 0), (251852841, 760645481, 850445371, 3542436074)),
+        ((1, 2, 3, 4), (908250390, 4044648920, 3775961919, 45698095)),
+        ((_MASK, _MASK, _MASK, _MASK), (2538526866, 3222658151, 2677364576, 2713428488)),
+    ],
+)
+def test_pcg4d_pinned_values(v: tuple[int, int, int, int], pinned: tuple[int, int, int, int]) -> None:
+    assert _pcg4d_python(v) == pinned
+    assert tuple(int(h) for h in ref.pcg4d(*v)) == pinned
+
+
+def test_pcg4d_matches_python_ints_without_warnings() -> None:
+    rng = np.random.default_rng(5)
+    lanes = rng.integers(0, 1 << 32, size=(4, 200), dtype=np.uint64)
+    lanes[:, :4] = [[0, 1, _MASK, 1 << 31]] * 4  # edges of the range too
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # wrap-around must be silent, as in GLSL
+        got = np.stack(ref.pcg4d(*lanes))
+    assert got.dtype == np.uint32
+    want = np.array([_pcg4d_python(tuple(int(a) for a in col)) for col in lanes.T], dtype=np.uint64).T
+    assert np.array_equal(got, want)
+
+
+def _half_space_scene(axis: int) -> Scene:
+    """The empty room plus one quad through the light's centre, normal to world ``axis``, spanning
+    the room. The camera sees only the plane's near side, so a segment is blocked exactly when its
+    light sample lies beyond the plane."""
+    base = thesis_scene(1)
+    lo, hi = base.vertices[:8].min(axis=0), base.vertices[:8].max(axis=0)
+    a, b = (k for k in range(3) if k != axis)
+    quad = np.empty((4, 3), dtype=np.float32)
+    quad[:, axis] = base.light.center[axis]
+    quad[:, a] = [lo[a], hi[a], hi[a], lo[a]]
+    quad[:, b] = [lo[b], lo[b], hi[b], hi[b]]
+    vertices = np.concatenate([base.vertices[:8], quad])
+    faces = np.concatenate([base.faces[:12], [[8, 9, 10], [8, 10, 11]]]).astype(np.int32)
+    albedo = np.concatenate([base.albedo[:12], np.full((2, 3), 0.5, dtype=np.float32)])
+    ranges = np.array([[0, 12], [12, 2]], dtype=np.uint32)
+    return replace(base, name=f"half-space-{axis}", vertices=vertices, faces=faces, albedo=albedo, object_ranges=ranges)
+
+
+@pytest.mark.parametrize("spp", [1, 4])
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_hash_observed_on_gpu(renderer: Renderer, axis: int, spp: int) -> None:
+    """Each sample's blocked bit is a function of one hash lane, so the image shows the hash.
+
+    sample_ball's offset is (s cos phi, s sin phi, z) with z = 1 - 2 u.y and phi = 2 pi u.z. The
+    eye (0, 2.6, 1.6) is on the low-x, low-y, high-z side of the light's centre (0.8, 4.2, -2), so:
+    x-plane: blocked iff cos(phi) > 0 (u.z < 1/4 or u.z > 3/4); y-plane: iff sin(phi) > 0
+    (0 < u.z < 1/2); z-plane: iff z < 0 (u.y > 1/2, the top bit of h.y). Exactly on the plane has
+    probability 2^-24 a sample.
+    """
+    scene = _half_space_scene(axis)
+    eye, center = np.asarray(scene.camera.eye), np.asarray(scene.light.center)
+    assert list(np.sign(eye - center)) == [-1, -1, 1]  # the sides the predicates assume
+    upload(renderer, scene)
+    cfg = _config(scene, spp=spp, seed=0xDEADBEEF)  # high seed bits matter too
+    frame = _render(renderer, cfg)
+    rows, cols, samples = np.meshgrid(np.arange(HEIGHT), np.arange(WIDTH), np.arange(spp), indexing="ij")
+    _, hy, hz, _ = ref.pcg4d(cols, rows, samples, cfg.seed)
+    uz = (hz >> np.uint32(8)).astype(np.float64) * 2.0**-24
+    beyond = [(uz < 0.25) | (uz > 0.75), (uz > 0.0) & (uz < 0.5), hy >= np.uint32(1 << 31)][axis]
+    expected = _as_shader_float(beyond.mean(axis=2), spp)
+    assert (frame.position[..., 3] != 0).all()
+    match = frame.shadow == expected
+    print(f"axis {axis} spp {spp}: {int((~match).sum())} pixels differ, mean factor {frame.shadow.mean():.3f}")
+    assert 0.3 < frame.shadow.mean() < 0.7  # about half the samples are blocked: the bits vary
+    assert match.mean() >= MIN_SHADOW_MATCH
+
+
+# --- 2, 3. Shadow factor vs the reference; accel modes agree -----------------------------------
+
+
+@pytest.mark.parametrize("primary", PRIMARIES)
+@pytest.mark.parametrize("accel", ACCELS)
+@pytest.mark.parametrize("step", STEPS)
+def test_shadow_matches_reference(
+    renderer: Renderer, step_scenes: dict[int, Scene], step: int, accel: str, primary: str
+) -> None:
+    scene = step_scenes[step]
+    upload(renderer, scene)
+    cfg = _config(scene, accel, primary)
+    _check_shadow(scene, cfg, _render(renderer, cfg), f"step {step} {accel}/{primary}")
+
+
+@pytest.mark.parametrize("primary", PRIMARIES)
+@pytest.mark.parametrize("step", STEPS)
+def test_accel_modes_identical(renderer: Renderer, step_scenes: dict[int, Scene], step: int, primary: str) -> None:
+    """The sphere cull is conservative and keeps buffer order, so it may change nothing at all,
+    neither the shadow image nor (for --primary ray, which traces with it too) the G-buffer."""
+    scene = step_scenes[step]
+    upload(renderer, scene)
+    none = _render(renderer, _config(scene, "none", primary))
+    spheres = _render(renderer, _config(scene, "spheres", primary))
+    assert np.array_equal(none.shadow, spheres.shadow)
+    assert np.array_equal(none.position, spheres.position)
+    assert np.array_equal(none.normal, spheres.normal)
+
+
+# --- 4. Primary visibility vs a float64 ray cast -----------------------------------------------
+
+PRIMARY_SIZE = (128, 96)  # finer than the shadow tests: more silhouette pixels to be wrong on
+# Position tolerances as fractions of scene.extent() (~12.4 for the room). One pixel spans
+# ~4e-3 of it here, so either bound fails any camera error of a small fraction of a pixel. The
+# float32 rounding they allow for: coordinates up to ~extent/2 have an ulp of ~5e-9 * extent;
+# the worst measured errors are ~8e-6 (raster, grazing floor at 256x192) and ~2e-6 (ray).
+# Raster interpolates across the triangle with a float32 view_proj, ray solves Moller-Trumbore
+# per pixel in float32; the latter is allowed 10x less.
+POSITION_TOL = {"raster": 1e-4, "ray": 1e-5}
+# Measured agreement: 100% of pixels for steps 1-4 at 128x96 (both primaries); at 256x192 one
+# raster silhouette pixel in 49152 hits a different surface. 99.9% leaves room for ~12 such.
+MIN_POSITION_MATCH = 0.999
+# Where positions agree, the normal must be bit-identical to the hit face's (facing the eye):
+# the GPU stores the uploaded float32 normal or its exact negation. At a box edge the two sides
+# may pick different faces at the same point (measured: 1 pixel in ~6000), hence not 100%.
+MIN_NORMAL_MATCH = 0.995
+
+
+@pytest.mark.parametrize("primary", PRIMARIES)
+@pytest.mark.parametrize("step", STEPS)
+def test_gbuffer_matches_ray_cast(renderer: Renderer, step_scenes: dict[int, Scene], step: int, primary: str) -> None:
+    scene = step_scenes[step]
+    upload(renderer, scene)
+    width, height = PRIMARY_SIZE
+    cfg = _config(scene, "none", primary, width=width, height=height)
+    frame = _render(renderer, cfg)
+    dirs = ref.camera_rays(cfg.eye, cfg.target, cfg.up, cfg.fov_y_deg, width=width, height=height)
+    _, tri, position = ref.primary_reference(scene.triangles(), cfg.eye, dirs)
+    both = (frame.position[..., 3] != 0) & (tri >= 0)
+    assert both.mean() > 0.99  # the closed room: every primary ray hits something
+    error = np.linalg.norm(frame.position[..., :3] - position, axis=-1) / scene.extent()
+    agree = both & (error <= POSITION_TOL[primary])
+    face = scene.face_normals()[np.maximum(tri, 0)].astype(np.float64)
+    toward_eye = np.einsum("hwc,hwc->hw", face, np.asarray(cfg.eye) - position) >= 0
+    face = np.where(toward_eye[..., None], face, -face).astype(np.float32)
+    normal_ok = np.all(frame.normal[..., :3] == face, axis=-1)
+    fraction = agree.sum() / both.sum()
+    tol = POSITION_TOL[primary]
+    worst = error[agree].max()
+    print(
+        f"step {step} {primary}: positions agree on {fraction:.5f} (tol {tol:g} x extent, worst agreeing {worst:.2e})"
+    )
+    print(f"step {step} {primary}: normals exact on {normal_ok[agree].mean():.5f} of agreeing pixels")
+    assert fraction >= MIN_POSITION_MATCH
+    assert normal_ok[agree].mean() >= MIN_NORMAL_MATCH
+
+
+# --- 5. Triangle-test counts ---------------------------------------------------------------------
+
+# Counts are sums over all rays, so a knife-edge ray changes them by at most a few triangle counts;
+# measured: exactly equal (none) for steps 1-4.
+COUNT_RTOL = 1e-4
+# The device pads each bounding sphere by ~1e-5 of the scene's coordinates, which lets a few
+# grazing segments through that the exact cull rejects (measured: +12 tests in 115 734, step 1).
+SPHERE_COUNT_RTOL = 1e-3
+
+
+@pytest.mark.parametrize("step", STEPS)
+def test_count_tests_match_reference(renderer: Renderer, step_scenes: dict[int, Scene], step: int) -> None:
+    scene = step_scenes[step]
+    upload(renderer, scene)
+    cfg = _config(scene, "none")
+    frame = _render(renderer, cfg)
+    expected = _check_shadow(scene, cfg, frame, f"step {step} counts")
+    tests, rays = renderer.count_tests()
+    assert rays == int(expected.surface.sum()) * cfg.spp
+    want = ref.count_tests_none(expected.blockers, scene.triangle_count)
+    assert tests <= rays * scene.triangle_count
+    print(f"step {step} none: {tests} tests on the device, {want} in the reference, {rays} rays")
+    assert abs(tests - want) <= COUNT_RTOL * want
+
+    renderer.configure(replace(cfg, accel="spheres"))
+    renderer.render(1)
+    culled, culled_rays = renderer.count_tests()
+    want_culled = ref.count_tests_spheres(
+        expected.blockers, expected.origins, expected.targets, scene.object_spheres(), scene.object_ranges
+    )
+    print(f"step {step} spheres: {culled} tests on the device, {want_culled} with exact culls")
+    assert culled_rays == rays
+    assert culled <= tests  # the cull only ever skips tests
+    assert want_culled <= culled <= want_culled * (1 + SPHERE_COUNT_RTOL)  # padding only adds tests
+
+
+# --- 6. A user mesh ----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def torus_scene() -> Scene:
+    """A tilted torus: it shadows itself through its hole, and place_mesh cuts it into objects."""
+    c, s = np.cos(np.radians(60.0)), np.sin(np.radians(60.0))
+    tilt = np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1]])  # 60 degrees about x
+    mesh = trimesh.creation.torus(1.0, 0.35, major_sections=24, minor_sections=12, transform=tilt)
+    return place_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int64), name="torus")
+
+
+@pytest.mark.parametrize("primary", PRIMARIES)
+def test_user_mesh_shadow(renderer: Renderer, torus_scene: Scene, primary: str) -> None:
+    upload(renderer, torus_scene)
+    assert len(torus_scene.object_ranges) > 2  # the cull has several mesh objects to skip
+    cfg = _config(torus_scene, "none", primary)
+    none = _render(renderer, cfg)
+    expected = _check_shadow(torus_scene, cfg, none, f"torus none/{primary}")
+    spheres = _render(renderer, replace(cfg, accel="spheres"))
+    assert np.array_equal(none.shadow, spheres.shadow)
+    # The one-call form of the reference gives the same factors as the pieces used above.
+    one_call = ref.shadow_factor_reference(
+        torus_scene.triangles(),
+        none.position,
+        none.normal,
+        spp=cfg.spp,
+        seed=cfg.seed,
+        center=tuple(_f32(c) for c in cfg.light_center),
+        radius=_f32(cfg.light_radius),
+        offset=_f32(cfg.shadow_offset),
+    )
+    assert np.array_equal(one_call, expected.factor)
+
+
+# --- 7. Sanity of every mode -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("primary", PRIMARIES)
+@pytest.mark.parametrize("accel", ACCELS)
+def test_outputs_finite_and_in_range(
+    renderer: Renderer, step_scenes: dict[int, Scene], accel: str, primary: str
+) -> None:
+    scene = step_scenes[2]
+    upload(renderer, scene)
+    frame = _render(renderer, _config(scene, accel, primary, width=16, height=12, spp=5))
+    assert frame.shadow.shape == (12, 16)
+    for image in (frame.shadow, frame.position, frame.normal):
+        assert np.isfinite(image).all()
+    assert ((frame.shadow >= 0) & (frame.shadow <= 1)).all()
+    assert np.array_equal(frame.shadow, _as_shader_float(frame.shadow.astype(np.float64), 5))  # k / spp
+    assert np.isin(frame.position[..., 3], [0.0, 1.0]).all()
+    final = renderer.read_final()
+    assert final.dtype == np.uint8
+    assert final.shape == (12, 16, 4)
+    assert (final[..., 3] == 255).all()
