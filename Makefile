@@ -19,11 +19,15 @@ $(STAMP): $(SOURCES) scripts/install-system-deps.sh
 	touch $@
 
 bench: setup
-	$(VENV)/bin/hybridvk bench --res 640x480 --steps 5 --out results
+	MESA_SHADER_CACHE_DISABLE=true $(VENV)/bin/hybridvk bench --res 640x480 --steps 5 --out results
 
-# The committed replication sweep: all five thesis resolutions, both thesis modes.
+# The committed replication sweeps: all five thesis resolutions and both thesis modes with the
+# raster primary (the hybrid); then primary rays, as the thesis traced them, where it published figures.
 bench-thesis: setup
-	$(VENV)/bin/hybridvk bench --res thesis --steps 5 --accel none,spheres --frames 5 --warmup 1 --out results
+	MESA_SHADER_CACHE_DISABLE=true $(VENV)/bin/hybridvk bench --res thesis --steps 5 --accel none,spheres \
+		--frames 5 --warmup 1 --compare-thesis --out results
+	MESA_SHADER_CACHE_DISABLE=true $(VENV)/bin/hybridvk bench --res 320x240,640x480 --steps 5 --accel none,spheres \
+		--primary ray --frames 5 --warmup 1 --compare-thesis --out results
 
 test: setup
 	$(VENV)/bin/pytest -q
