@@ -31,7 +31,7 @@ endforeach()
 option(HVK_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
 add_library(hybridvk SHARED
-  native/api.cpp native/buffers.cpp native/check.cpp native/context.cpp
+  native/api.cpp native/buffers.cpp native/bvh.cpp native/check.cpp native/context.cpp
   native/passes.cpp native/pipelines.cpp native/shaders.cpp ${SPIRV_HEADERS})
 target_include_directories(hybridvk PRIVATE native native/include ${CMAKE_BINARY_DIR}/spirv)
 target_link_libraries(hybridvk PRIVATE Vulkan::Vulkan)

@@ -22,7 +22,7 @@ void main() {
     float t = 3.0e38;
     uint hit, tests = 0u;
     ivec2 ip = ivec2(px);
-    if (!trace(o, d, false, t, hit, tests)) {
+    if (!trace(o, d, false, false, t, hit, tests)) {
         imageStore(g_position, ip, vec4(0.0));
         imageStore(g_normal, ip, vec4(0.0));
         imageStore(g_phong, ip, vec4(0.0));
@@ -30,6 +30,7 @@ void main() {
         return;
     }
     vec3 p = o + t * d;
+    if (ACCEL == ACCEL_BVH) hit = bvh_ids[hit];  // BVH leaf order -> scene order
     vec3 n = facing_normal(tri_shading[2u * hit].xyz, p);
     vec3 albedo = tri_shading[2u * hit + 1u].xyz;
     imageStore(g_position, ip, vec4(p, 1.0));

@@ -6,6 +6,8 @@ layout(local_size_x = 8, local_size_y = 8) in;
 layout(constant_id = 0) const uint SPP = 3u;
 layout(constant_id = 1) const uint ACCEL = 0u;
 layout(constant_id = 2) const bool COUNT_TESTS = false;  // per-pixel triangle-test counts
+layout(constant_id = 3) const bool SKIP_HORIZON = false;  // HVK_SKIP_HORIZON
+layout(constant_id = 4) const bool SKIP_ENCLOSURE = false;  // HVK_SKIP_ENCLOSURE
 #include "bindings.glsl"
 #include "rng.glsl"
 #include "intersect.glsl"
@@ -20,14 +22,22 @@ void main() {
     vec4 pos = imageLoad(g_position, ip);
     uint tests = 0u;
     float blocked = 0.0;
-    if (pos.w != 0.0) {  // no surface, no rays
-        vec3 o = pos.xyz + frame.ray.x * imageLoad(g_normal, ip).xyz;
+    vec3 n = imageLoad(g_normal, ip).xyz;
+    if (pos.w == 0.0) {
+        // no surface, no rays: factor 0
+    } else if (SKIP_HORIZON && dot(n, frame.light.xyz - pos.xyz) <= -frame.light.w) {
+        // The whole light ball lies behind the surface's tangent plane: every segment to it
+        // leaves through the surface itself, so every ray is blocked (for closed geometry, which
+        // the bit-identity test checks) and the direct light is zero anyway.
+        blocked = 1.0;
+    } else {
+        vec3 o = pos.xyz + frame.ray.x * n;
         for (uint s = 0u; s < SPP; ++s) {
             vec3 u = unit_floats(pcg4d(uvec4(px, s, frame.dims.z)));
             vec3 d = sample_ball(u, frame.light.xyz, frame.light.w) - o;
             float tmax = 1.0;  // the segment ends at its light point
             uint hit;
-            if (trace(o, d, true, tmax, hit, tests)) blocked += 1.0;
+            if (trace(o, d, true, SKIP_ENCLOSURE, tmax, hit, tests)) blocked += 1.0;
         }
         blocked /= float(SPP);
     }

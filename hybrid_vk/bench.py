@@ -13,14 +13,15 @@ from pathlib import Path
 import numpy as np
 
 from .native import DeviceInfo, Renderer
-from .scene import Scene, frame_config
+from .scene import Scene, frame_config, upload
 
 # One CSV row per (resolution, step, accel), columns in this order.
 CSV_COLUMNS = [
-    "device", "driver", "width", "height", "step", "scene", "triangles", "accel", "primary", "spp", "seed",
+    "device", "driver", "width", "height", "step", "scene", "triangles", "accel", "skips", "primary", "spp", "seed",
     "frames", "warmup", "fps", "frame_ms", "frame_ms_p5", "frame_ms_p95", "raster_ms", "shadow_ms",
     "composite_ms", "gpu_ms", "shadow_rays", "mrays_per_s", "ray_triangle_tests", "gtests_per_s",
-    "pipeline_ms", "first_frame_ms", "upload_ms", "commit", "date",
+    "pipeline_ms", "first_frame_ms", "upload_ms", "bvh_build_ms", "bvh_nodes", "bvh_depth", "device_peak_mib",
+    "commit", "date",
 ]  # fmt: skip
 
 
@@ -33,6 +34,7 @@ class SweepSpec:
     frames: int = 20
     warmup: int = 3
     seed: int = 1
+    skips: tuple[str, ...] | None = None  # None: each mode's defaults (scene.DEFAULT_SKIPS)
 
 
 def source_commit() -> str:
@@ -72,7 +74,9 @@ def run_case(
     upload_ms: float,
     stamp: dict[str, str],
 ) -> dict[str, object]:
-    cfg = frame_config(scene, width, height, spp=spec.spp, accel=accel, primary=spec.primary, seed=spec.seed)
+    cfg = frame_config(
+        scene, width, height, spp=spec.spp, accel=accel, primary=spec.primary, seed=spec.seed, skips=spec.skips
+    )
     pipeline_ms = renderer.configure(cfg)
     first_frame_ms = float("nan")
     if spec.warmup > 0:
@@ -82,6 +86,8 @@ def run_case(
             renderer.render(spec.warmup - 1)
     t = renderer.render(spec.frames)
     tests, rays = renderer.count_tests()  # an extra, untimed shadow pass in its counting variant
+    stats = renderer.scene_stats()
+    applied = [s for s in cfg.skips if s != "enclosure" or stats.enclosure_skip_applied]
     frame_ms = float(np.median(t.wall_ms))
     shadow_ms = float(np.median(t.shadow_ms))
     dev: DeviceInfo = renderer.device
@@ -94,6 +100,7 @@ def run_case(
         "scene": scene.name,
         "triangles": scene.triangle_count,
         "accel": accel,
+        "skips": "+".join(sorted(applied)) or "-",
         "primary": spec.primary,
         "spp": spec.spp,
         "seed": spec.seed,
@@ -114,6 +121,10 @@ def run_case(
         "pipeline_ms": pipeline_ms,
         "first_frame_ms": first_frame_ms,
         "upload_ms": upload_ms,
+        "bvh_build_ms": stats.bvh_build_ms if accel == "bvh" else float("nan"),
+        "bvh_nodes": stats.bvh_nodes if accel == "bvh" else "",
+        "bvh_depth": stats.bvh_depth if accel == "bvh" else "",
+        "device_peak_mib": stats.device_peak_bytes / 2**20,
         **stamp,
     }
 
@@ -131,9 +142,7 @@ def run_sweep(
     rows: list[dict[str, object]] = []
     for step, make_scene in scenes:
         scene = make_scene()
-        upload_ms = renderer.set_scene(
-            scene.triangles(), scene.face_normals(), scene.albedo, scene.object_spheres(), scene.object_ranges
-        )
+        upload_ms = upload(renderer, scene)
         for width, height in spec.resolutions:
             for accel in spec.accels:
                 if on_case:

@@ -24,6 +24,7 @@ from .native import (
     HVK_ERROR_INVALID_ARGUMENT,
     HVK_ERROR_UNSUPPORTED,
     PRIMARY_MODES,
+    SKIPS,
     NativeError,
     Renderer,
     resolve_device,
@@ -37,7 +38,17 @@ from .report import (
     thesis_comparison,
     write_csv,
 )
-from .scene import MAX_STEP, Scene, SceneError, atomic_write, export_scene, frame_config, mesh_scene, thesis_scene
+from .scene import (
+    MAX_STEP,
+    Scene,
+    SceneError,
+    atomic_write,
+    export_scene,
+    frame_config,
+    mesh_scene,
+    thesis_scene,
+    upload,
+)
 
 THESIS_RESOLUTIONS = [(320, 240), (640, 480), (800, 600), (1280, 1024), (1680, 1050)]
 MAX_SPP = 4096
@@ -101,6 +112,14 @@ def choices(allowed: Sequence[str], what: str) -> Callable[[str], list[str]]:
     return parse
 
 
+def skips(text: str) -> tuple[str, ...] | None:
+    if text == "auto":
+        return None
+    if text == "none":
+        return ()
+    return tuple(choices(list(SKIPS), "--skips")(text))
+
+
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", help="device index or name substring (default: first GPU, else lavapipe; "
                    "env HYBRIDVK_DEVICE)")  # fmt: skip
@@ -109,6 +128,8 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--primary", choices=list(PRIMARY_MODES), default="raster",
                    help="primary visibility: raster pass or primary rays in compute")  # fmt: skip
     p.add_argument("--mesh", type=Path, help="place this mesh (OBJ, PLY, STL, GLB) in the room instead of the boxes")
+    p.add_argument("--skips", type=skips, default=None, help="work skips: 'auto' (bvh: enclosure,horizon; none and "
+                   "spheres: none, as the thesis), 'none', or a list of enclosure,horizon")  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -179,7 +200,7 @@ def _scene_factory(mesh: Path | None, step: int, seed: int) -> Callable[[], Scen
 
 def cmd_bench(args: argparse.Namespace) -> int:
     spec = SweepSpec(resolutions=args.res, accels=args.accel, primary=args.primary, spp=args.spp,
-                     frames=args.frames, warmup=args.warmup, seed=args.seed)  # fmt: skip
+                     frames=args.frames, warmup=args.warmup, seed=args.seed, skips=args.skips)  # fmt: skip
     if args.mesh is not None:
         mesh_scene(args.mesh)  # fail on a bad mesh before any device work
         scenes = [(0, _scene_factory(args.mesh, 0, args.seed))]
@@ -216,9 +237,9 @@ def cmd_render(args: argparse.Namespace) -> int:
     width, height = args.res
     with _open_renderer(args.device) as r:
         _check_resolutions(r, [args.res])
-        r.set_scene(scene.triangles(), scene.face_normals(), scene.albedo, scene.object_spheres(), scene.object_ranges)
+        upload(r, scene)
         r.configure(frame_config(scene, width, height, spp=args.spp, accel=args.accel, primary=args.primary,
-                                 seed=args.seed))  # fmt: skip
+                                 seed=args.seed, skips=args.skips))  # fmt: skip
         t = r.render(1)
         shadow = r.read_shadow()
         position, normal = r.read_gbuffer()

@@ -21,7 +21,8 @@ HVK_ERROR_INVALID_ARGUMENT = 2
 HVK_ERROR_OUT_OF_MEMORY = 3
 HVK_ERROR_UNSUPPORTED = 4
 
-ACCEL_MODES = {"none": 0, "spheres": 1}
+ACCEL_MODES = {"none": 0, "spheres": 1, "bvh": 2}
+SKIPS = {"enclosure": 1, "horizon": 2}  # HVK_SKIP_*: work that provably cannot change the answer
 PRIMARY_MODES = {"raster": 0, "ray": 1}
 DEVICE_TYPES = {0: "other", 1: "integrated-gpu", 2: "discrete-gpu", 3: "virtual-gpu", 4: "cpu"}
 
@@ -64,6 +65,7 @@ class _Config(ctypes.Structure):
         ("accel", ctypes.c_uint32),
         ("primary", ctypes.c_uint32),
         ("seed", ctypes.c_uint32),
+        ("skips", ctypes.c_uint32),
         ("eye", ctypes.c_float * 3),
         ("target", ctypes.c_float * 3),
         ("up", ctypes.c_float * 3),
@@ -77,6 +79,31 @@ class _Config(ctypes.Structure):
         ("diffuse", ctypes.c_float),
         ("specular", ctypes.c_float),
         ("shininess", ctypes.c_float),
+    ]
+
+
+class _SceneStats(ctypes.Structure):
+    _fields_ = [
+        ("bvh_build_ms", ctypes.c_double),
+        ("bvh_nodes", ctypes.c_uint32),
+        ("bvh_leaves", ctypes.c_uint32),
+        ("bvh_depth", ctypes.c_uint32),
+        ("enclosure_triangles", ctypes.c_uint32),
+        ("bvh_bytes", ctypes.c_uint64),
+        ("device_bytes", ctypes.c_uint64),
+        ("device_peak_bytes", ctypes.c_uint64),
+        ("enclosure_skip_applied", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
+    ]
+
+
+class _BvhInfo(ctypes.Structure):
+    _fields_ = [
+        ("node_count", ctypes.c_uint32),
+        ("leaf_count", ctypes.c_uint32),
+        ("depth", ctypes.c_uint32),
+        ("max_depth", ctypes.c_uint32),
+        ("build_ms", ctypes.c_double),
     ]
 
 
@@ -131,6 +158,7 @@ class FrameConfig:
     light_center: tuple[float, float, float]
     light_radius: float
     shadow_offset: float
+    skips: tuple[str, ...] = ()
     ambient: float = 0.15
     diffuse: float = 0.75
     specular: float = 0.25
@@ -174,7 +202,9 @@ def _load() -> ctypes.CDLL:
         "hvk_destroy": ([vp], None),
         "hvk_device_info_get": ([vp, ctypes.POINTER(_DeviceInfo)], c_int),
         "hvk_validation_messages": ([vp, ctypes.c_char_p, ctypes.c_size_t], c_u32),
-        "hvk_set_scene": ([vp, _F32P, _F32P, _F32P, c_u32, _F32P, _U32P, c_u32, _F64P], c_int),
+        "hvk_set_scene": ([vp, _F32P, _F32P, _F32P, c_u32, _F32P, _U32P, c_u32, c_u32, _F64P], c_int),
+        "hvk_scene_stats_get": ([vp, ctypes.POINTER(_SceneStats)], c_int),
+        "hvk_bvh_build": ([_F32P, c_u32, _F32P, _U32P, ctypes.POINTER(_BvhInfo)], c_int),
         "hvk_configure": ([vp, ctypes.POINTER(_Config), _F64P], c_int),
         "hvk_render": ([vp, c_u32, ctypes.POINTER(_FrameTiming)], c_int),
         "hvk_count_tests": ([vp, _U64P, _U64P], c_int),
@@ -247,6 +277,50 @@ def resolve_device(selector: str | None) -> int:
 
 
 @dataclass(frozen=True)
+class SceneStats:
+    bvh_build_ms: float
+    bvh_nodes: int
+    bvh_leaves: int
+    bvh_depth: int
+    enclosure_triangles: int
+    bvh_bytes: int
+    device_bytes: int
+    device_peak_bytes: int
+    enclosure_skip_applied: int
+
+
+@dataclass(frozen=True)
+class BvhArrays:
+    """A BVH as the device gets it: nodes (N, 4, 4) float32 in the BvhNode layout, the same bits
+    as uint32 (child references and counts live in the w lanes), and the leaf order."""
+
+    nodes: npt.NDArray[np.float32]
+    node_bits: npt.NDArray[np.uint32]
+    order: npt.NDArray[np.uint32]
+    depth: int
+    max_depth: int
+    leaf_count: int
+    build_ms: float
+
+
+def build_bvh(triangles: npt.NDArray[np.float32]) -> BvhArrays:
+    """Builds the device BVH on the host and returns it, for inspection (no device needed)."""
+    lib = _load()
+    tris = np.ascontiguousarray(triangles, dtype=np.float32).reshape(-1, 9)
+    info = _BvhInfo()
+    _check(lib.hvk_bvh_build(_ptr(tris, ctypes.c_float), len(tris), None, None, ctypes.byref(info)))
+    nodes = np.empty((info.node_count, 4, 4), dtype=np.float32)
+    order = np.empty(len(tris), dtype=np.uint32)
+    _check(
+        lib.hvk_bvh_build(
+            _ptr(tris, ctypes.c_float), len(tris), _ptr(nodes, ctypes.c_float), _ptr(order, ctypes.c_uint32),
+            ctypes.byref(info),
+        )
+    )  # fmt: skip
+    return BvhArrays(nodes, nodes.view(np.uint32), order, info.depth, info.max_depth, info.leaf_count, info.build_ms)
+
+
+@dataclass(frozen=True)
 class FrameTimings:
     """Per-frame times in milliseconds, one entry per timed frame."""
 
@@ -303,9 +377,12 @@ class Renderer:
         albedo: npt.NDArray[np.float32],
         spheres: npt.NDArray[np.float32],
         ranges: npt.NDArray[np.uint32],
+        *,
+        enclosure_triangles: int = 0,
     ) -> float:
         """Uploads triangles (M,3,3), face normals (M,3), albedo (M,3), object spheres (K,4) and
-        triangle ranges (K,2). Returns the upload time in ms."""
+        triangle ranges (K,2); the first `enclosure_triangles` (object 0) may form a convex
+        enclosure around camera and light. Returns the upload time in ms."""
         pos = np.ascontiguousarray(positions, dtype=np.float32).reshape(-1, 9)
         nrm = np.ascontiguousarray(normals, dtype=np.float32).reshape(-1, 3)
         alb = np.ascontiguousarray(albedo, dtype=np.float32).reshape(-1, 3)
@@ -324,6 +401,7 @@ class Renderer:
                 _ptr(sph, ctypes.c_float),
                 _ptr(rng, ctypes.c_uint32),
                 len(sph),
+                enclosure_triangles,
                 ctypes.byref(ms),
             )
         )
@@ -336,6 +414,10 @@ class Renderer:
             raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown mode {cfg.accel!r}/{cfg.primary!r}")
         c = _Config()
         c.width, c.height, c.spp, c.seed = cfg.width, cfg.height, cfg.spp, cfg.seed & 0xFFFFFFFF
+        unknown = set(cfg.skips) - set(SKIPS)
+        if unknown:
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown skip {sorted(unknown)[0]!r}")
+        c.skips = sum(SKIPS[s] for s in set(cfg.skips))
         c.accel, c.primary = ACCEL_MODES[cfg.accel], PRIMARY_MODES[cfg.primary]
         c.eye[:], c.target[:], c.up[:] = cfg.eye, cfg.target, cfg.up
         c.fov_y_deg, c.z_near, c.z_far = cfg.fov_y_deg, cfg.z_near, cfg.z_far
@@ -359,6 +441,11 @@ class Renderer:
         out = (_FrameTiming * frames)()
         _check(self._lib.hvk_render(self._h, frames, out))
         return FrameTimings(**{f: np.array([getattr(t, f) for t in out], dtype=np.float64) for f in _TIMING_FIELDS})
+
+    def scene_stats(self) -> SceneStats:
+        s = _SceneStats()
+        _check(self._lib.hvk_scene_stats_get(self._h, ctypes.byref(s)))
+        return SceneStats(**{f[0]: getattr(s, f[0]) for f in _SceneStats._fields_ if f[0] != "reserved"})
 
     def count_tests(self) -> tuple[int, int]:
         """(ray-triangle tests, shadow rays) of one shadow pass, counted exactly on the device."""

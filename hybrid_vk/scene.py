@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from .native import FrameConfig
+from .native import FrameConfig, Renderer
 
 MAX_STEP = 11  # 24 * 3^10 = 1.4 M box triangles; beyond that the triangle buffer outgrows lavapipe
 
@@ -87,6 +87,9 @@ class Scene:
     object_ranges: npt.NDArray[np.uint32]  # (K, 2): first face, face count; contiguous, covering all
     camera: Camera
     light: Light
+    # The first so many triangles (object 0) are the room: a convex enclosure around camera and
+    # light, which shadow rays may skip (the native side checks convexity and containment).
+    enclosure_triangles: int = 0
 
     @property
     def triangle_count(self) -> int:
@@ -198,6 +201,7 @@ def thesis_scene(step: int, seed: int = 1) -> Scene:
         object_ranges=ranges.astype(np.uint32),
         camera=Camera(CAMERA_EYE, CAMERA_TARGET, CAMERA_UP, CAMERA_FOV_Y_DEG),
         light=Light(LIGHT_CENTER, LIGHT_RADIUS),
+        enclosure_triangles=12,
     )
 
 
@@ -269,11 +273,36 @@ def place_mesh(v: npt.NDArray[np.float64], f: npt.NDArray[np.int64], name: str =
         object_ranges=ranges,
         camera=Camera(CAMERA_EYE, CAMERA_TARGET, CAMERA_UP, CAMERA_FOV_Y_DEG),
         light=Light(LIGHT_CENTER, LIGHT_RADIUS),
+        enclosure_triangles=12,
+    )
+
+
+# Skips on by default per mode: none and spheres are the thesis's baselines and run as it did.
+DEFAULT_SKIPS: dict[str, tuple[str, ...]] = {"none": (), "spheres": (), "bvh": ("enclosure", "horizon")}
+
+
+def upload(renderer: Renderer, scene: Scene) -> float:
+    """Sends the scene to the device; returns the upload time in ms."""
+    return renderer.set_scene(
+        scene.triangles(),
+        scene.face_normals(),
+        scene.albedo,
+        scene.object_spheres(),
+        scene.object_ranges,
+        enclosure_triangles=scene.enclosure_triangles,
     )
 
 
 def frame_config(
-    scene: Scene, width: int, height: int, *, spp: int = 3, accel: str = "none", primary: str = "raster", seed: int = 1
+    scene: Scene,
+    width: int,
+    height: int,
+    *,
+    spp: int = 3,
+    accel: str = "none",
+    primary: str = "raster",
+    seed: int = 1,
+    skips: tuple[str, ...] | None = None,
 ) -> FrameConfig:
     extent = scene.extent()
     return FrameConfig(
@@ -292,6 +321,7 @@ def frame_config(
         light_center=scene.light.center,
         light_radius=scene.light.radius,
         shadow_offset=shadow_offset(scene),
+        skips=DEFAULT_SKIPS.get(accel, ()) if skips is None else skips,
     )
 
 

@@ -1,11 +1,14 @@
 // The C API: every entry point catches everything, so no C++ exception crosses the boundary;
 // failures become a status code plus hvk_last_error() text.
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <memory>
 #include <new>
 #include <string>
+#include <vector>
 
+#include "bvh.hpp"
 #include "check.hpp"
 #include "context.hpp"
 #include "hybridvk.h"
@@ -91,12 +94,41 @@ uint32_t hvk_validation_messages(hvk_context* ctx, char* first, size_t capacity)
 
 int hvk_set_scene(hvk_context* ctx, const float* positions, const float* normals, const float* albedo,
                   uint32_t triangle_count, const float* spheres, const uint32_t* ranges, uint32_t object_count,
-                  double* upload_ms) {
+                  uint32_t enclosure_triangles, double* upload_ms) {
     return guarded([&] {
         need(ctx, "context");
-        const double ms =
-            ctx->renderer.set_scene(positions, normals, albedo, triangle_count, spheres, ranges, object_count);
+        const double ms = ctx->renderer.set_scene(positions, normals, albedo, triangle_count, spheres, ranges,
+                                                  object_count, enclosure_triangles);
         if (upload_ms != nullptr) *upload_ms = ms;
+    });
+}
+
+int hvk_scene_stats_get(hvk_context* ctx, hvk_scene_stats* out) {
+    return guarded([&] {
+        need(ctx, "context");
+        need(out, "out");
+        *out = ctx->renderer.scene_stats();
+    });
+}
+
+int hvk_bvh_build(const float* positions, uint32_t count, float* nodes, uint32_t* order, hvk_bvh_info* info) {
+    return guarded([&] {
+        need(positions, "positions");
+        need(info, "info");
+        std::vector<hvk::ShadowTriangle> tris(count);
+        for (uint32_t i = 0; i < count; ++i) {
+            const float* p = positions + size_t(i) * 9;
+            for (int k = 0; k < 9; ++k)
+                if (!std::isfinite(p[k]))
+                    hvk::fail(HVK_ERROR_INVALID_ARGUMENT, "triangle " + std::to_string(i) + " has a non-finite vertex");
+            tris[i] = {{p[0], p[1], p[2], 0},
+                       {p[3] - p[0], p[4] - p[1], p[5] - p[2], 0},
+                       {p[6] - p[0], p[7] - p[1], p[8] - p[2], 0}};
+        }
+        const hvk::Bvh bvh = hvk::build_bvh(tris, 0, count);
+        *info = {uint32_t(bvh.nodes.size()), bvh.stats.leaves, bvh.stats.depth, hvk::kBvhMaxDepth, bvh.stats.build_ms};
+        if (nodes != nullptr) std::memcpy(nodes, bvh.nodes.data(), bvh.nodes.size() * sizeof(hvk::BvhNode));
+        if (order != nullptr) std::memcpy(order, bvh.order.data(), bvh.order.size() * sizeof(uint32_t));
     });
 }
 

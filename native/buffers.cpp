@@ -39,6 +39,7 @@ Buffer make_buffer(const Context& ctx, VkDeviceSize size, VkBufferUsageFlags usa
                                             ? VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT
                                             : VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT;
     b.memory = allocate(ctx, req, props);
+    b.ticket = MemoryTicket(&ctx, req.size);
     VK_CHECK(vkBindBufferMemory(ctx.device(), raw, b.memory, 0));
     if (host_visible) VK_CHECK(vkMapMemory(ctx.device(), b.memory, 0, VK_WHOLE_SIZE, 0, &b.mapped));
     return b;
@@ -87,6 +88,7 @@ Image make_image(const Context& ctx, uint32_t width, uint32_t height, VkFormat f
     VkMemoryRequirements req;
     vkGetImageMemoryRequirements(ctx.device(), raw, &req);
     img.memory = allocate(ctx, req, VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT);
+    img.ticket = MemoryTicket(&ctx, req.size);
     VK_CHECK(vkBindImageMemory(ctx.device(), raw, img.memory, 0));
 
     VkImageViewCreateInfo view{VK_STRUCTURE_TYPE_IMAGE_VIEW_CREATE_INFO};

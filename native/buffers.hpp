@@ -4,17 +4,46 @@
 #include <vulkan/vulkan.h>
 
 #include <cstdint>
+#include <utility>
 
 #include "context.hpp"
 #include "handle.hpp"
 
 namespace hvk {
 
+// Counts an allocation against its context for as long as it lives (peak-memory reports).
+class MemoryTicket {
+ public:
+    MemoryTicket() = default;
+    MemoryTicket(const Context* ctx, uint64_t bytes) : ctx_(ctx), bytes_(bytes) { ctx_->count_allocation(bytes_); }
+    MemoryTicket(MemoryTicket&& o) noexcept : ctx_(std::exchange(o.ctx_, nullptr)), bytes_(o.bytes_) {}
+    MemoryTicket& operator=(MemoryTicket&& o) noexcept {
+        if (this != &o) {
+            release();
+            ctx_ = std::exchange(o.ctx_, nullptr);
+            bytes_ = o.bytes_;
+        }
+        return *this;
+    }
+    MemoryTicket(const MemoryTicket&) = delete;
+    MemoryTicket& operator=(const MemoryTicket&) = delete;
+    ~MemoryTicket() { release(); }
+
+ private:
+    void release() {
+        if (ctx_ != nullptr) ctx_->count_free(bytes_);
+        ctx_ = nullptr;
+    }
+    const Context* ctx_ = nullptr;
+    uint64_t bytes_ = 0;
+};
+
 struct Buffer {
     UniqueBuffer buffer;
     UniqueMemory memory;
     VkDeviceSize size = 0;
     void* mapped = nullptr;  // non-null only for host-visible buffers (mapped for their lifetime)
+    MemoryTicket ticket;
 };
 
 // A zero-size request still allocates a small buffer: Vulkan forbids empty buffers and an empty
@@ -30,6 +59,7 @@ struct Image {
     VkFormat format = VK_FORMAT_UNDEFINED;
     uint32_t width = 0, height = 0;
     uint32_t texel_bytes = 0;
+    MemoryTicket ticket;
 };
 
 Image make_image(const Context& ctx, uint32_t width, uint32_t height, VkFormat format, uint32_t texel_bytes,

@@ -56,6 +56,16 @@ class Context {
     const VkPhysicalDeviceMemoryProperties& memory() const { return memory_; }
 
     uint32_t memory_type(uint32_t type_bits, VkMemoryPropertyFlags wanted) const;
+    // Device memory accounting (every allocation goes through buffers.cpp).
+    void count_allocation(uint64_t bytes) const {
+        const uint64_t now = allocated_.fetch_add(bytes) + bytes;
+        uint64_t peak = peak_.load();
+        while (now > peak && !peak_.compare_exchange_weak(peak, now)) {
+        }
+    }
+    void count_free(uint64_t bytes) const { allocated_.fetch_sub(bytes); }
+    uint64_t allocated_bytes() const { return allocated_.load(); }
+    uint64_t peak_bytes() const { return peak_.load(); }
     // Records with `record`, submits, waits: for uploads, layout setup and read-backs.
     void run_once(const std::function<void(VkCommandBuffer)>& record) const;
 
@@ -68,6 +78,7 @@ class Context {
     VkCommandPool pool_ = VK_NULL_HANDLE;
     hvk_device_info info_{};
     VkPhysicalDeviceMemoryProperties memory_{};
+    mutable std::atomic<uint64_t> allocated_{0}, peak_{0};
 };
 
 }  // namespace hvk

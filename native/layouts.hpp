@@ -19,7 +19,9 @@ enum Binding : uint32_t {
     kPhong = 8,       // rgba32f image: Phong colour
     kAmbient = 9,     // rgba32f image: ambient term alone
     kFinal = 10,      // rgba8 image: composited frame
-    kBindingCount = 11
+    kBvhNodes = 11,   // storage: BvhNode per interior node (--accel bvh)
+    kBvhIds = 12,     // storage: uint per triangle, BVH order -> scene order (primary shading)
+    kBindingCount = 13
 };
 
 struct alignas(16) Vec4 {
@@ -38,7 +40,7 @@ struct FrameParams {
     Vec4 light;    // centre, radius
     Vec4 shading;  // ambient, diffuse, specular, shininess
     UVec4 dims;    // width, height, seed, triangle count
-    UVec4 counts;  // object count
+    UVec4 counts;  // object count, enclosure triangles skipped by shadow rays, enclosure triangles
     Vec4 ray;      // shadow-ray origin offset
 };
 static_assert(sizeof(FrameParams) == 64 + 9 * 16, "FrameParams must match bindings.glsl");
@@ -56,6 +58,14 @@ struct Object {  // 32 bytes
     UVec4 range;  // first triangle, count
 };
 static_assert(sizeof(Object) == 32 && offsetof(Object, range) == 16, "Object must match bindings.glsl");
+
+// Two child boxes per node, 64 bytes (see bvh.hpp and glsl/common/bvh.glsl):
+//   left_min.xyz / left_max.xyz: left child's box; left_min.w: its reference (uint bits: node
+//   index, or kBvhLeafBit | first triangle); left_max.w: its leaf triangle count. Same for right.
+struct BvhNode {
+    Vec4 left_min, left_max, right_min, right_max;
+};
+static_assert(sizeof(BvhNode) == 64, "BvhNode is 4 vec4 in bvh.glsl");
 
 struct TriShading {  // 32 bytes
     Vec4 normal, albedo;

@@ -20,7 +20,7 @@ constexpr uint32_t kTimestamps = 4;
 constexpr uint32_t kLocalSize = 8;  // every compute pass runs 8x8 invocations per workgroup
 
 // Specialization constant ids, as declared in shadow.comp / primary.comp.
-constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2;
+constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2, kSpecSkipHorizon = 3, kSpecSkipEnclosure = 4;
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -36,8 +36,9 @@ void check_config(const hvk_config& c, const hvk_device_info& info) {
                                         " exceeds the device's maxImageDimension2D " +
                                         std::to_string(info.max_image_dimension_2d));
     if (c.spp == 0 || c.spp > 65536) bad("spp must be in 1..65536");
-    if (c.accel > HVK_ACCEL_SPHERES) bad("unknown accel mode " + std::to_string(c.accel));
+    if (c.accel > HVK_ACCEL_BVH) bad("unknown accel mode " + std::to_string(c.accel));
     if (c.primary > HVK_PRIMARY_RAY) bad("unknown primary mode " + std::to_string(c.primary));
+    if (c.skips & ~(HVK_SKIP_ENCLOSURE | HVK_SKIP_HORIZON)) bad("unknown skip bits " + std::to_string(c.skips));
     if (!finite3(c.eye) || !finite3(c.target) || !finite3(c.up) || !finite3(c.light_center))
         bad("camera/light not finite");
     if (!(c.fov_y_deg > 0.0f && c.fov_y_deg < 180.0f)) bad("fov_y_deg must be in (0, 180)");
@@ -58,7 +59,7 @@ Vec3d normalized(Vec3d a) {
 }
 Vec4 vec4(Vec3d a, double s = 1.0, float w = 0.0f) { return {float(a.x * s), float(a.y * s), float(a.z * s), w}; }
 
-FrameParams frame_params(const hvk_config& c, const SceneBuffers& scene) {
+FrameParams frame_params(const hvk_config& c, const SceneBuffers& scene, bool skip_enclosure) {
     const Vec3d eye{c.eye[0], c.eye[1], c.eye[2]};
     const Vec3d forward = normalized(sub({c.target[0], c.target[1], c.target[2]}, eye));
     const Vec3d right0 = cross(forward, {c.up[0], c.up[1], c.up[2]});
@@ -93,7 +94,7 @@ FrameParams frame_params(const hvk_config& c, const SceneBuffers& scene) {
     p.light = {c.light_center[0], c.light_center[1], c.light_center[2], c.light_radius};
     p.shading = {c.ambient, c.diffuse, c.specular, c.shininess};
     p.dims = {c.width, c.height, c.seed, scene.triangle_count};
-    p.counts = {scene.object_count, 0, 0, 0};
+    p.counts = {scene.object_count, skip_enclosure ? scene.enclosure_triangles : 0, scene.enclosure_triangles, 0};
     p.ray = {c.shadow_offset, 0, 0, 0};
     return p;
 }
@@ -115,6 +116,43 @@ void to_general_layout(VkCommandBuffer cmd, const std::vector<const Image*>& ima
     }
     vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, 0, 0, nullptr, 0,
                          nullptr, static_cast<uint32_t>(barriers.size()), barriers.data());
+}
+
+// Inward planes of the enclosure's faces, and whether the enclosure is convex: every one of its
+// vertices must lie on the inner side of every face plane (within rounding).
+void find_enclosure_planes(const std::vector<ShadowTriangle>& tris, uint32_t count, SceneBuffers& scene) {
+    scene.enclosure_planes.clear();
+    scene.enclosure_convex = false;
+    if (count == 0) return;
+    std::vector<Vec3d> verts;
+    for (uint32_t i = 0; i < count; ++i) {
+        const Vec3d v0{tris[i].v0.x, tris[i].v0.y, tris[i].v0.z};
+        verts.push_back(v0);
+        verts.push_back({v0.x + tris[i].e1.x, v0.y + tris[i].e1.y, v0.z + tris[i].e1.z});
+        verts.push_back({v0.x + tris[i].e2.x, v0.y + tris[i].e2.y, v0.z + tris[i].e2.z});
+    }
+    Vec3d centre{0, 0, 0};
+    double scale = 0;
+    for (const Vec3d& v : verts) {
+        centre = {centre.x + v.x / verts.size(), centre.y + v.y / verts.size(), centre.z + v.z / verts.size()};
+        scale = std::max({scale, std::fabs(v.x), std::fabs(v.y), std::fabs(v.z)});
+    }
+    for (uint32_t i = 0; i < count; ++i) {
+        const Vec3d e1{tris[i].e1.x, tris[i].e1.y, tris[i].e1.z}, e2{tris[i].e2.x, tris[i].e2.y, tris[i].e2.z};
+        Vec3d n = cross(e1, e2);
+        if (!(dot(n, n) > 0)) return;  // a degenerate face: no plane, no proof
+        n = normalized(n);
+        const Vec3d v0{tris[i].v0.x, tris[i].v0.y, tris[i].v0.z};
+        double d = dot(n, v0);
+        if (dot(n, centre) - d < 0) {
+            n = {-n.x, -n.y, -n.z};
+            d = -d;
+        }
+        for (const Vec3d& v : verts)
+            if (dot(n, v) - d < -1e-6 * scale) return;  // a vertex outside this face's plane: not convex
+        scene.enclosure_planes.push_back({n.x, n.y, n.z, d});
+    }
+    scene.enclosure_convex = true;
 }
 
 void memory_barrier(VkCommandBuffer cmd, VkPipelineStageFlags src_stage, VkAccessFlags src_access,
@@ -142,6 +180,7 @@ struct FrameResources {
     VkDevice device = VK_NULL_HANDLE;
     VkCommandPool pool = VK_NULL_HANDLE;
     bool rendered = false;
+    bool skip_enclosure = false;  // HVK_SKIP_ENCLOSURE asked for and proven exact
 
     FrameResources() = default;
     FrameResources(const FrameResources&) = delete;
@@ -150,6 +189,16 @@ struct FrameResources {
         if (cmd != VK_NULL_HANDLE) vkFreeCommandBuffers(device, pool, 1, &cmd);
     }
 };
+
+namespace {
+std::vector<Specialization> shadow_constants(const FrameResources& f, bool count_tests) {
+    return {{kSpecSpp, f.cfg.spp},
+            {kSpecAccel, f.cfg.accel},
+            {kSpecCountTests, count_tests ? 1u : 0u},
+            {kSpecSkipHorizon, (f.cfg.skips & HVK_SKIP_HORIZON) ? 1u : 0u},
+            {kSpecSkipEnclosure, f.skip_enclosure ? 1u : 0u}};
+}
+}  // namespace
 
 Renderer::Renderer(const Context& ctx)
     : ctx_(ctx),
@@ -160,7 +209,8 @@ Renderer::Renderer(const Context& ctx)
 Renderer::~Renderer() { vkDeviceWaitIdle(ctx_.device()); }
 
 double Renderer::set_scene(const float* positions, const float* normals, const float* albedo, uint32_t triangle_count,
-                           const float* spheres, const uint32_t* ranges, uint32_t object_count) {
+                           const float* spheres, const uint32_t* ranges, uint32_t object_count,
+                           uint32_t enclosure_triangles) {
     const auto t0 = std::chrono::steady_clock::now();
     if (triangle_count == 0) fail(HVK_ERROR_INVALID_ARGUMENT, "scene has no triangles");
     if (object_count == 0) fail(HVK_ERROR_INVALID_ARGUMENT, "scene has no objects");
@@ -177,6 +227,10 @@ double Renderer::set_scene(const float* positions, const float* normals, const f
         fail(HVK_ERROR_INVALID_ARGUMENT, "object ranges cover " + std::to_string(expected_first) + " of " +
                                              std::to_string(triangle_count) + " triangles");
 
+    if (enclosure_triangles != 0 && enclosure_triangles != ranges[1])
+        fail(HVK_ERROR_INVALID_ARGUMENT,
+             "the enclosure must be object 0, exactly: " + std::to_string(enclosure_triangles) +
+                 " triangles vs object 0's " + std::to_string(ranges[1]));
     const VkDeviceSize triangle_bytes = VkDeviceSize(triangle_count) * sizeof(ShadowTriangle);
     if (triangle_bytes > ctx_.info().max_storage_buffer_range)
         fail(HVK_ERROR_UNSUPPORTED, std::to_string(triangle_count) + " triangles need " +
@@ -230,14 +284,75 @@ double Renderer::set_scene(const float* positions, const float* normals, const f
                                               VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     scene->triangle_count = triangle_count;
     scene->object_count = object_count;
+    scene->enclosure_triangles = enclosure_triangles;
+    find_enclosure_planes(triangles, enclosure_triangles, *scene);
+    scene->host_triangles = std::move(triangles);
     scene_ = std::move(scene);
     return ms_since(t0);
+}
+
+// The enclosure skip is exact only when both ends of every shadow segment are strictly inside
+// the convex enclosure: the camera inside (so every visible point is inside or on it, and the
+// normal offset moves it inside), the offset positive, and the whole light ball inside.
+bool Renderer::enclosure_skip_exact(const hvk_config& cfg) const {
+    if (!(cfg.skips & HVK_SKIP_ENCLOSURE) || !scene_->enclosure_convex || !(cfg.shadow_offset > 0.0f)) return false;
+    for (const auto& pl : scene_->enclosure_planes) {
+        const double eye = pl[0] * cfg.eye[0] + pl[1] * cfg.eye[1] + pl[2] * cfg.eye[2] - pl[3];
+        const double light =
+            pl[0] * cfg.light_center[0] + pl[1] * cfg.light_center[1] + pl[2] * cfg.light_center[2] - pl[3];
+        if (!(eye > 0.0) || !(light > double(cfg.light_radius) * (1.0 + 1e-6) + double(cfg.shadow_offset)))
+            return false;
+    }
+    return true;
+}
+
+void Renderer::ensure_bvh() {
+    SceneBuffers& s = *scene_;
+    if (s.bvh) return;
+    Bvh bvh = build_bvh(s.host_triangles, s.enclosure_triangles, s.triangle_count - s.enclosure_triangles);
+    // Triangles in leaf order behind the enclosure's, which stay in place (trace.glsl tests them).
+    std::vector<ShadowTriangle> ordered(s.host_triangles.begin(), s.host_triangles.begin() + s.enclosure_triangles);
+    std::vector<uint32_t> ids(s.enclosure_triangles);
+    for (uint32_t i = 0; i < s.enclosure_triangles; ++i) ids[i] = i;
+    for (uint32_t t : bvh.order) {
+        ordered.push_back(s.host_triangles[t]);
+        ids.push_back(t);
+    }
+    auto buffers = std::make_unique<SceneBuffers::BvhBuffers>();
+    buffers->nodes = make_uploaded_buffer(ctx_, bvh.nodes.data(), bvh.nodes.size() * sizeof(BvhNode),
+                                          VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    buffers->triangles = make_uploaded_buffer(ctx_, ordered.data(), ordered.size() * sizeof(ShadowTriangle),
+                                              VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    buffers->ids =
+        make_uploaded_buffer(ctx_, ids.data(), ids.size() * sizeof(uint32_t), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    buffers->stats = bvh.stats;
+    s.bvh = std::move(buffers);
+}
+
+hvk_scene_stats Renderer::scene_stats() const {
+    hvk_scene_stats out{};
+    if (scene_) {
+        out.enclosure_triangles = scene_->enclosure_triangles;
+        if (scene_->bvh) {
+            const BvhStats& b = scene_->bvh->stats;
+            out.bvh_build_ms = b.build_ms;
+            out.bvh_nodes = b.nodes;
+            out.bvh_leaves = b.leaves;
+            out.bvh_depth = b.depth;
+            out.bvh_bytes = b.bytes;
+        }
+    }
+    out.enclosure_skip_applied = frame_ && frame_->skip_enclosure ? 1u : 0u;
+    out.device_bytes = ctx_.allocated_bytes();
+    out.device_peak_bytes = ctx_.peak_bytes();
+    return out;
 }
 
 double Renderer::configure(const hvk_config& cfg) {
     if (!scene_) fail(HVK_ERROR_INVALID_ARGUMENT, "configure before set_scene");
     check_config(cfg, ctx_.info());
-    const FrameParams params = frame_params(cfg, *scene_);
+    const bool skip_enclosure = enclosure_skip_exact(cfg);
+    const FrameParams params = frame_params(cfg, *scene_, skip_enclosure);
 
     // Refuse before allocating when the images alone cannot fit (an absurd resolution).
     const uint64_t pixels = uint64_t(cfg.width) * cfg.height;
@@ -249,8 +364,11 @@ double Renderer::configure(const hvk_config& cfg) {
                                           " MiB device heap");
 
     frame_.reset();
+    if (cfg.accel == HVK_ACCEL_BVH) ensure_bvh();
+    const bool bvh = cfg.accel == HVK_ACCEL_BVH;
     auto f = std::make_unique<FrameResources>();
     f->cfg = cfg;
+    f->skip_enclosure = skip_enclosure;
     f->device = ctx_.device();
     f->pool = ctx_.command_pool();
     const bool raster = cfg.primary == HVK_PRIMARY_RASTER;
@@ -277,7 +395,7 @@ double Renderer::configure(const hvk_config& cfg) {
 
     // Descriptors: one set holds the whole binding table.
     std::array<VkDescriptorPoolSize, 3> sizes{{{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 1},
-                                               {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 4},
+                                               {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 6},
                                                {VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 6}}};
     VkDescriptorPoolCreateInfo pool_info{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
     pool_info.maxSets = 1;
@@ -299,7 +417,10 @@ double Renderer::configure(const hvk_config& cfg) {
     auto buffer_of = [&](uint32_t b) -> const Buffer& {
         switch (b) {
             case kFrame: return f->frame_ubo;
-            case kTriangles: return scene_->triangles;
+            case kTriangles: return bvh ? scene_->bvh->triangles : scene_->triangles;
+            // Without a BVH these bindings are never read; any buffer keeps the table complete.
+            case kBvhNodes: return bvh ? scene_->bvh->nodes : scene_->objects;
+            case kBvhIds: return bvh ? scene_->bvh->ids : scene_->objects;
             case kObjects: return scene_->objects;
             case kTestCounts: return f->test_counts;
             default: return scene_->tri_shading;
@@ -362,8 +483,8 @@ double Renderer::configure(const hvk_config& cfg) {
     f->gbuffer_pipeline =
         raster ? make_raster_pipeline(ctx_, pipeline_layout_, render_pass_)
                : make_compute_pipeline(ctx_, pipeline_layout_, primary_comp_spirv(), {{kSpecAccel, cfg.accel}});
-    f->shadow_pipeline = make_compute_pipeline(ctx_, pipeline_layout_, shadow_comp_spirv(),
-                                               {{kSpecSpp, cfg.spp}, {kSpecAccel, cfg.accel}, {kSpecCountTests, 0}});
+    f->shadow_pipeline =
+        make_compute_pipeline(ctx_, pipeline_layout_, shadow_comp_spirv(), shadow_constants(*f, false));
     f->composite_pipeline = make_compute_pipeline(ctx_, pipeline_layout_, composite_comp_spirv(), {});
     const double pipeline_ms = ms_since(t0);
 
@@ -476,8 +597,7 @@ void Renderer::count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays) {
     FrameResources& f = *frame_;
     if (!f.shadow_count_pipeline)
         f.shadow_count_pipeline =
-            make_compute_pipeline(ctx_, pipeline_layout_, shadow_comp_spirv(),
-                                  {{kSpecSpp, f.cfg.spp}, {kSpecAccel, f.cfg.accel}, {kSpecCountTests, 1}});
+            make_compute_pipeline(ctx_, pipeline_layout_, shadow_comp_spirv(), shadow_constants(f, true));
     ctx_.run_once([&](VkCommandBuffer cmd) {
         memory_barrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
                        VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,

@@ -3,9 +3,12 @@
 #pragma once
 #include <vulkan/vulkan.h>
 
+#include <array>
 #include <memory>
+#include <vector>
 
 #include "buffers.hpp"
+#include "bvh.hpp"
 #include "context.hpp"
 #include "hybridvk.h"
 #include "layouts.hpp"
@@ -20,6 +23,20 @@ struct SceneBuffers {
     Buffer tri_shading;  // TriShading per triangle: primary-ray shading at the hit
     uint32_t triangle_count = 0;
     uint32_t object_count = 0;
+
+    // The enclosure (object 0, the room) and whether it is convex: the planes of its faces,
+    // oriented inward (n.x - d >= 0 inside), in float64.
+    uint32_t enclosure_triangles = 0;
+    bool enclosure_convex = false;
+    std::vector<std::array<double, 4>> enclosure_planes;
+
+    // Built at the first --accel bvh configuration and kept for the scene's lifetime.
+    std::vector<ShadowTriangle> host_triangles;
+    struct BvhBuffers {
+        Buffer nodes, triangles, ids;
+        BvhStats stats;
+    };
+    std::unique_ptr<BvhBuffers> bvh;
 };
 
 // Everything that depends on one configuration (resolution, spp, modes, camera).
@@ -33,7 +50,8 @@ class Renderer {
     Renderer& operator=(const Renderer&) = delete;
 
     double set_scene(const float* positions, const float* normals, const float* albedo, uint32_t triangle_count,
-                     const float* spheres, const uint32_t* ranges, uint32_t object_count);
+                     const float* spheres, const uint32_t* ranges, uint32_t object_count, uint32_t enclosure_triangles);
+    hvk_scene_stats scene_stats() const;
     double configure(const hvk_config& cfg);
     void render(uint32_t frames, hvk_frame_timing* timings);
     void count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays);
@@ -44,6 +62,8 @@ class Renderer {
  private:
     const FrameResources& rendered_frame() const;
     void record(FrameResources& f) const;
+    void ensure_bvh();
+    bool enclosure_skip_exact(const hvk_config& cfg) const;
 
     const Context& ctx_;
     UniqueDescriptorSetLayout set_layout_;

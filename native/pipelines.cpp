@@ -25,7 +25,9 @@ VkDescriptorType binding_type(uint32_t binding) {
         case kTriangles:
         case kObjects:
         case kTestCounts:
-        case kTriShading: return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+        case kTriShading:
+        case kBvhNodes:
+        case kBvhIds: return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
         default: return VK_DESCRIPTOR_TYPE_STORAGE_IMAGE;
     }
 }

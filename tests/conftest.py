@@ -29,12 +29,6 @@ def renderer(_session_renderer: Renderer) -> Iterator[Renderer]:
     assert after == before, f"{after - before} validation message(s); first of the session: {first}"
 
 
-def upload(r: Renderer, scene: Scene) -> float:
-    return r.set_scene(
-        scene.triangles(), scene.face_normals(), scene.albedo, scene.object_spheres(), scene.object_ranges
-    )
-
-
 @pytest.fixture(scope="session")
 def step_scenes() -> dict[int, Scene]:
     return {k: thesis_scene(k, seed=1) for k in range(1, 5)}

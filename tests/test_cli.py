@@ -53,6 +53,7 @@ def write_obj(path: Path, text: str) -> Path:
         (["--spp", "-3"], "--spp -3"),
         (["--frames", "0"], "--frames 0"),
         (["--accel", "kdtree"], "kdtree"),
+        (["--skips", "everything"], "everything"),
         (["--primary", "magic"], "magic"),
         (["--seed", "-1"], "--seed -1"),
         (["--device", "no-such-gpu"], "no-such-gpu"),
@@ -180,3 +181,19 @@ def test_help_everywhere(tmp_path: Path) -> None:
     for verb in ([], ["bench"], ["render"], ["scene"], ["info"]):
         p = hybridvk([*verb, "--help"], tmp_path)
         assert p.returncode == 0 and "usage:" in p.stdout
+
+
+def test_bench_bvh_records_build_and_skips(tmp_path: Path) -> None:
+    p = hybridvk(["bench", "--res", "32x24", "--steps", "3", "--accel", "spheres,bvh", "--frames", "2", "--warmup", "1",
+                  "--out", str(tmp_path)], tmp_path)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    (path,) = tmp_path.glob("bench-*.csv")
+    with open(path) as fh:
+        rows = list(csv.DictReader(fh))
+    bvh = [r for r in rows if r["accel"] == "bvh"]
+    spheres = {r["step"]: r for r in rows if r["accel"] == "spheres"}
+    assert len(bvh) == 3
+    for r in bvh:
+        assert r["skips"] == "enclosure+horizon" and float(r["bvh_build_ms"]) >= 0 and int(r["bvh_depth"]) >= 1
+        assert int(r["ray_triangle_tests"]) < int(spheres[r["step"]]["ray_triangle_tests"])
+    assert all(r["skips"] == "-" and r["bvh_build_ms"] == "" for r in spheres.values())

@@ -15,11 +15,10 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 import trimesh
-from conftest import upload
 
 from hybrid_vk import reference as ref
 from hybrid_vk.native import FrameConfig, Renderer
-from hybrid_vk.scene import Scene, frame_config, place_mesh, thesis_scene
+from hybrid_vk.scene import Scene, frame_config, place_mesh, thesis_scene, upload
 
 STEPS = (1, 2, 3, 4)
 ACCELS = ("none", "spheres")

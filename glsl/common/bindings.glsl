@@ -13,11 +13,13 @@ struct FrameParams {
     vec4 light;         // xyz centre, w radius of the spherical light
     vec4 shading;       // x ambient, y diffuse, z specular weight, w shininess
     uvec4 dims;         // x width, y height, z seed, w triangle count
-    uvec4 counts;       // x object count
+    uvec4 counts;       // x object count, y enclosure triangles skipped by shadow rays (0: none),
+                        // z enclosure triangles (the first z triangles; BVH mode tests them apart)
     vec4 ray;           // x shadow-ray origin offset along the normal (world units)
 };
 
-// Shadow-ray triangle record, 48 bytes: the ray test needs nothing but these.
+// Shadow-ray triangle record, 48 bytes: the ray test needs nothing but these. With --accel bvh
+// the same binding holds them in BVH leaf order (the enclosure's triangles first, in place).
 //   [0] v0.xyz, w unused   [1] e1 = v1 - v0   [2] e2 = v2 - v0
 // Edges are precomputed on the host because Moller-Trumbore only ever uses v0, e1, e2.
 // Object record, 32 bytes: [0] bounding sphere (xyz centre, w radius), [1] x first triangle, y count.
@@ -32,5 +34,7 @@ layout(set = 0, binding = 4, std430) readonly buffer Objects { Object objects[];
 layout(set = 0, binding = 6, std430) buffer TestCounts { uint test_count[]; };
 // Per-triangle shading record (primary-ray pass only): [0] geometric normal, [1] albedo.
 layout(set = 0, binding = 7, std430) readonly buffer TriShading { vec4 tri_shading[]; };
+layout(set = 0, binding = 11, std430) readonly buffer BvhNodes { vec4 bvh[]; };  // BvhNode, see bvh.glsl
+layout(set = 0, binding = 12, std430) readonly buffer BvhIds { uint bvh_ids[]; };
 
 #endif

@@ -5,15 +5,28 @@
 // constants of the including pass, so each pipeline compiles only the loop it uses.
 #define ACCEL_NONE 0u
 #define ACCEL_SPHERES 1u
+#define ACCEL_BVH 2u
+#include "bvh.glsl"
 
 // Returns true on a hit; `tmax` shrinks to the hit distance, `hit_tri` names the triangle.
-bool trace(vec3 o, vec3 d, bool any_hit, inout float tmax, out uint hit_tri, inout uint tests) {
+// `skip_enclosure`: leave out the scene's convex enclosure (frame.counts.y triangles, 0 when the
+// host could not prove the skip exact). A segment whose two ends are strictly inside a convex
+// enclosure cannot cross its faces, so for shadow rays those tests can never change the answer.
+bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri, inout uint tests) {
     bool found = false;
     hit_tri = 0xffffffffu;
+    uint skipped = skip_enclosure ? frame.counts.y : 0u;
+    if (ACCEL == ACCEL_BVH) {
+        // The BVH holds everything but the enclosure, whose few large faces would only bloat its
+        // boxes; they are tested here, when they are not skipped.
+        if (test_leaf(o, d, skipped, frame.counts.z - min(skipped, frame.counts.z), any_hit, tmax, hit_tri, found, tests))
+            return true;
+        return trace_bvh(o, d, any_hit, tmax, hit_tri, tests) || found;
+    }
     float t;
     if (ACCEL == ACCEL_NONE) {
         uint n = frame.dims.w;
-        for (uint i = 0u; i < n; ++i) {
+        for (uint i = skipped; i < n; ++i) {
             if (COUNT_TESTS) tests++;
             if (hit_triangle(o, d, i, tmax, t)) {
                 found = true; tmax = t; hit_tri = i;
@@ -22,7 +35,7 @@ bool trace(vec3 o, vec3 d, bool any_hit, inout float tmax, out uint hit_tri, ino
         }
     } else {
         uint n_obj = frame.counts.x;
-        for (uint j = 0u; j < n_obj; ++j) {
+        for (uint j = skipped > 0u ? 1u : 0u; j < n_obj; ++j) {  // the enclosure is object 0
             if (!hit_sphere(o, d, objects[j].sphere, tmax)) continue;
             uint first = objects[j].range.x, end = first + objects[j].range.y;
             for (uint i = first; i < end; ++i) {

@@ -24,8 +24,13 @@ extern "C" {
 
 #define HVK_ACCEL_NONE 0u
 #define HVK_ACCEL_SPHERES 1u
+#define HVK_ACCEL_BVH 2u
 #define HVK_PRIMARY_RASTER 0u
 #define HVK_PRIMARY_RAY 1u
+
+/* Work skips (hvk_config.skips): each provably leaves the shadow factor unchanged. */
+#define HVK_SKIP_ENCLOSURE 1u /* shadow rays ignore the scene's convex enclosure (the room) */
+#define HVK_SKIP_HORIZON 2u   /* light entirely below the surface's horizon: 1, no rays */
 
 typedef struct hvk_context hvk_context;
 
@@ -55,12 +60,37 @@ typedef struct hvk_config {
     uint32_t accel;   /* HVK_ACCEL_* */
     uint32_t primary; /* HVK_PRIMARY_* */
     uint32_t seed;
+    uint32_t skips; /* HVK_SKIP_* bits */
     float eye[3], target[3], up[3];
     float fov_y_deg, z_near, z_far;
     float light_center[3], light_radius;
     float shadow_offset; /* world units along the normal */
     float ambient, diffuse, specular, shininess;
 } hvk_config;
+
+typedef struct hvk_scene_stats {
+    double bvh_build_ms; /* 0 until a BVH configuration is made */
+    uint32_t bvh_nodes;
+    uint32_t bvh_leaves;
+    uint32_t bvh_depth;
+    uint32_t enclosure_triangles; /* declared by hvk_set_scene */
+    uint64_t bvh_bytes;
+    uint64_t device_bytes;           /* device memory allocated now */
+    uint64_t device_peak_bytes;      /* most ever allocated at once by this context */
+    uint32_t enclosure_skip_applied; /* the current configuration skips the enclosure (proven exact) */
+    uint32_t reserved;
+} hvk_scene_stats;
+
+/* A BVH as built for the device, for inspection: nodes (node_count * 16 floats, the layout of
+ * glsl/common/bvh.glsl) and order (count entries: leaf position -> input triangle). Call with
+ * nodes = NULL first to learn node_count. positions: count * 9 floats. */
+typedef struct hvk_bvh_info {
+    uint32_t node_count;
+    uint32_t leaf_count;
+    uint32_t depth;
+    uint32_t max_depth;
+    double build_ms;
+} hvk_bvh_info;
 
 typedef struct hvk_frame_timing {
     double raster_ms; /* raster pass, or the primary-ray pass with HVK_PRIMARY_RAY */
@@ -84,10 +114,14 @@ HVK_API uint32_t hvk_validation_messages(hvk_context* ctx, char* first, size_t c
 
 /* Scene, as flat arrays: positions (M,3,3) f32 corners, normals (M,3), albedo (M,3);
  * objects: spheres (K,4) centre+radius, ranges (K,2) first triangle + count, contiguous and
- * covering 0..M. Any configuration is dropped; call hvk_configure again. */
+ * covering 0..M. enclosure_triangles: the first so many triangles (object 0, exactly) form a
+ * convex enclosure (the room) that the camera and light are inside, or 0. Any configuration is
+ * dropped; call hvk_configure again. */
 HVK_API int hvk_set_scene(hvk_context* ctx, const float* positions, const float* normals, const float* albedo,
                           uint32_t triangle_count, const float* spheres, const uint32_t* ranges, uint32_t object_count,
-                          double* upload_ms);
+                          uint32_t enclosure_triangles, double* upload_ms);
+HVK_API int hvk_scene_stats_get(hvk_context* ctx, hvk_scene_stats* out);
+HVK_API int hvk_bvh_build(const float* positions, uint32_t count, float* nodes, uint32_t* order, hvk_bvh_info* info);
 /* Builds images, pipelines and the per-frame command buffer; reports pipeline creation time. */
 HVK_API int hvk_configure(hvk_context* ctx, const hvk_config* cfg, double* pipeline_ms);
 /* Submits the recorded frame `frames` times, one timing record per frame. */

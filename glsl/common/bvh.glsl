@@ -1,0 +1,77 @@
+#ifndef HVK_BVH_GLSL
+#define HVK_BVH_GLSL
+// BVH traversal (--accel bvh). Node layout: native/layouts.hpp BvhNode, 4 vec4 per node:
+//   [0] left child box min, w = reference    [1] left box max, w = leaf triangle count
+//   [2] right child box min, w = reference   [3] right box max, w = leaf triangle count
+// A reference is a node index, or BVH_LEAF | first triangle. Leaves are tested as soon as their
+// box is hit; of two interior children the nearer is visited first and the other pushed.
+// The stack depth is guaranteed by the builder (kBvhMaxDepth): a deeper tree is never built.
+const uint BVH_STACK = 64u;
+const uint BVH_LEAF = 0x80000000u;
+const float BVH_MISS = 3.0e38;
+
+// Entry distance of the ray into the box within [0, tmax], or BVH_MISS.
+float box_entry(vec3 o, vec3 inv_d, vec3 lo, vec3 hi, float tmax) {
+    vec3 t0 = (lo - o) * inv_d, t1 = (hi - o) * inv_d;
+    vec3 tn = min(t0, t1), tf = max(t0, t1);
+    float t_near = max(max(tn.x, tn.y), max(tn.z, 0.0));
+    float t_far = min(min(tf.x, tf.y), min(tf.z, tmax));
+    return t_near <= t_far ? t_near : BVH_MISS;
+}
+
+// Tests the `count` triangles from `first`; returns true when an any-hit query may stop.
+bool test_leaf(vec3 o, vec3 d, uint first, uint count, bool any_hit, inout float tmax, inout uint hit_tri,
+               inout bool found, inout uint tests) {
+    float t;
+    for (uint i = first; i < first + count; ++i) {
+        if (COUNT_TESTS) tests++;
+        if (hit_triangle(o, d, i, tmax, t)) {
+            found = true; tmax = t; hit_tri = i;
+            if (any_hit) return true;
+        }
+    }
+    return false;
+}
+
+bool trace_bvh(vec3 o, vec3 d, bool any_hit, inout float tmax, inout uint hit_tri, inout uint tests) {
+    if (frame.dims.w == frame.counts.z) return false;  // nothing but the enclosure: no tree
+    // A zero direction component would give 0 * inf = NaN in the slab test when the origin lies
+    // on a slab; a tiny one of the same sign gives the same answer without the NaN.
+    vec3 safe_d = mix(d, mix(vec3(-1e-30), vec3(1e-30), greaterThanEqual(d, vec3(0.0))), lessThan(abs(d), vec3(1e-30)));
+    vec3 inv_d = 1.0 / safe_d;
+    uint stack[BVH_STACK];
+    uint sp = 0u, node = 0u;
+    bool found = false;
+    while (true) {
+        vec4 lmin = bvh[4u * node], lmax = bvh[4u * node + 1u];
+        vec4 rmin = bvh[4u * node + 2u], rmax = bvh[4u * node + 3u];
+        uint lref = floatBitsToUint(lmin.w), rref = floatBitsToUint(rmin.w);
+        float tl = box_entry(o, inv_d, lmin.xyz, lmax.xyz, tmax);
+        float tr = box_entry(o, inv_d, rmin.xyz, rmax.xyz, tmax);
+        bool visit_l = tl < BVH_MISS, visit_r = tr < BVH_MISS;
+        if (visit_l && (lref & BVH_LEAF) != 0u) {
+            if (test_leaf(o, d, lref & ~BVH_LEAF, floatBitsToUint(lmax.w), any_hit, tmax, hit_tri, found, tests))
+                return true;
+            visit_l = false;
+        }
+        if (visit_r && (rref & BVH_LEAF) != 0u) {
+            if (test_leaf(o, d, rref & ~BVH_LEAF, floatBitsToUint(rmax.w), any_hit, tmax, hit_tri, found, tests))
+                return true;
+            visit_r = false;
+        }
+        if (visit_l && visit_r) {
+            bool left_first = tl <= tr;
+            stack[sp++] = left_first ? rref : lref;
+            node = left_first ? lref : rref;
+        } else if (visit_l) {
+            node = lref;
+        } else if (visit_r) {
+            node = rref;
+        } else {
+            if (sp == 0u) break;
+            node = stack[--sp];
+        }
+    }
+    return found;
+}
+#endif

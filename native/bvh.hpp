@@ -1,0 +1,38 @@
+// BVH over triangles, built on the host: binned SAH (Wald 2007, "On fast Construction of
+// SAH-based Bounding Volume Hierarchies"), 16 bins per axis, leaves of a few triangles.
+// Laid out for the device as two child boxes per 64-byte node (Aila & Laine 2009; tinybvh's
+// BVH_GPU): one node fetch gives both children, so each traversal step is one node read.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "layouts.hpp"
+
+namespace hvk {
+
+// Deepest tree the device traversal's fixed stack can walk: each level pushes at most one
+// node, so a tree of depth <= kBvhMaxDepth never overflows it. The builder refuses deeper trees.
+constexpr uint32_t kBvhMaxDepth = 64;
+constexpr uint32_t kBvhMaxLeaf = 8;            // SAH may stop splitting up to this size, never beyond
+constexpr uint32_t kBvhLeafBit = 0x80000000u;  // marks a child reference as a leaf (see BvhNode)
+
+struct BvhStats {
+    double build_ms = 0;
+    uint32_t nodes = 0;  // device nodes (interior nodes)
+    uint32_t leaves = 0;
+    uint32_t depth = 0;  // root = 1
+    uint64_t bytes = 0;  // device bytes: nodes + reordered triangles + ids
+};
+
+struct Bvh {
+    std::vector<BvhNode> nodes;   // nodes[0] is the root
+    std::vector<uint32_t> order;  // leaf order -> original triangle index
+    BvhStats stats;
+};
+
+// Builds over triangles [first, first + count) of `tris` (v0, e1, e2 records). `order` holds
+// original indices; leaf triangle references in the nodes are positions in `order` offset by
+// `first` (the caller keeps triangles [0, first) in place, unsorted, in front of them).
+Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t count);
+
+}  // namespace hvk
