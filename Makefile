@@ -33,8 +33,8 @@ test: setup
 	$(VENV)/bin/pytest -q
 
 lint: setup
-	$(VENV)/bin/ruff check hybrid_vk tests
-	$(VENV)/bin/ruff format --check hybrid_vk tests
+	$(VENV)/bin/ruff check hybrid_vk tests scripts
+	$(VENV)/bin/ruff format --check hybrid_vk tests scripts
 	$(VENV)/bin/mypy
 	clang-format --dry-run -Werror native/*.cpp native/*.hpp native/include/*.h
 

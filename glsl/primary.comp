@@ -4,6 +4,7 @@
 // pixel centre, writing the same G-buffer the raster pass writes.
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(constant_id = 1) const uint ACCEL = 0u;
+layout(constant_id = 5) const uint NODE_FETCH = 0u;  // HVK_FETCH_*
 const bool COUNT_TESTS = false;
 #include "bindings.glsl"
 #include "intersect.glsl"

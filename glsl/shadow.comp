@@ -8,6 +8,7 @@ layout(constant_id = 1) const uint ACCEL = 0u;
 layout(constant_id = 2) const bool COUNT_TESTS = false;  // per-pixel triangle-test counts
 layout(constant_id = 3) const bool SKIP_HORIZON = false;  // HVK_SKIP_HORIZON
 layout(constant_id = 4) const bool SKIP_ENCLOSURE = false;  // HVK_SKIP_ENCLOSURE
+layout(constant_id = 5) const uint NODE_FETCH = 0u;  // HVK_FETCH_*
 #include "bindings.glsl"
 #include "rng.glsl"
 #include "intersect.glsl"
@@ -32,15 +33,18 @@ void main() {
         blocked = 1.0;
     } else {
         vec3 o = pos.xyz + frame.ray.x * n;
-        for (uint s = 0u; s < SPP; ++s) {
+        uint s;
+        for (s = 0u; s < SPP; ++s) {
             vec3 u = unit_floats(pcg4d(uvec4(px, s, frame.dims.z)));
             vec3 d = sample_ball(u, frame.light.xyz, frame.light.w) - o;
             float tmax = 1.0;  // the segment ends at its light point
             uint hit;
             if (trace(o, d, true, SKIP_ENCLOSURE, tmax, hit, tests)) blocked += 1.0;
         }
+        if (COUNT_TESTS && s < SPP) g_truncated = true;
         blocked /= float(SPP);
     }
     imageStore(shadow_factor, ip, vec4(blocked));
-    if (COUNT_TESTS) test_count[px.y * frame.dims.x + px.x] = tests;
+    // Counting variant: the top bit flags a pixel whose loops were cut short (see trace.glsl).
+    if (COUNT_TESTS) test_count[px.y * frame.dims.x + px.x] = min(tests, 0x7fffffffu) | (g_truncated ? 0x80000000u : 0u);
 }

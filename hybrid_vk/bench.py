@@ -12,12 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .native import DeviceInfo, Renderer
+from .native import HVK_ERROR_UNSUPPORTED, DeviceInfo, NativeError, Renderer
 from .scene import Scene, frame_config, upload
 
 # One CSV row per (resolution, step, accel), columns in this order.
 CSV_COLUMNS = [
     "device", "driver", "width", "height", "step", "scene", "triangles", "accel", "skips", "primary", "spp", "seed",
+    "status", "truncated_pixels",
     "frames", "warmup", "fps", "frame_ms", "frame_ms_p5", "frame_ms_p95", "raster_ms", "shadow_ms",
     "composite_ms", "gpu_ms", "shadow_rays", "mrays_per_s", "ray_triangle_tests", "gtests_per_s",
     "pipeline_ms", "first_frame_ms", "upload_ms", "bvh_build_ms", "bvh_nodes", "bvh_depth", "device_peak_mib",
@@ -85,7 +86,8 @@ def run_case(
         if spec.warmup > 1:
             renderer.render(spec.warmup - 1)
     t = renderer.render(spec.frames)
-    tests, rays = renderer.count_tests()  # an extra, untimed shadow pass in its counting variant
+    counts = renderer.count_tests()  # an extra, untimed shadow pass in its counting variant
+    tests, rays = counts.triangle_tests, counts.shadow_rays
     stats = renderer.scene_stats()
     applied = [s for s in cfg.skips if s != "enclosure" or stats.enclosure_skip_applied]
     frame_ms = float(np.median(t.wall_ms))
@@ -101,6 +103,9 @@ def run_case(
         "triangles": scene.triangle_count,
         "accel": accel,
         "skips": "+".join(sorted(applied)) or "-",
+        # A pixel whose loops the driver cut short has a wrong shadow factor: the row is invalid.
+        "status": "ok" if counts.truncated_pixels == 0 else "truncated",
+        "truncated_pixels": counts.truncated_pixels,
         "primary": spec.primary,
         "spp": spec.spp,
         "seed": spec.seed,
@@ -147,10 +152,20 @@ def run_sweep(
             for accel in spec.accels:
                 if on_case:
                     on_case(f"{scene.name} {width}x{height} {accel}")
-                rows.append(
-                    run_case(renderer, scene, step=step, width=width, height=height, accel=accel, spec=spec,
-                             upload_ms=upload_ms, stamp=stamp)
-                )  # fmt: skip
+                try:
+                    rows.append(
+                        run_case(renderer, scene, step=step, width=width, height=height, accel=accel, spec=spec,
+                                 upload_ms=upload_ms, stamp=stamp)
+                    )  # fmt: skip
+                except NativeError as e:
+                    if e.status != HVK_ERROR_UNSUPPORTED:
+                        raise
+                    # Beyond what this device can run correctly (e.g. lavapipe's loop cap): a
+                    # row that says so, with no figures, rather than a wrong one or none.
+                    rows.append({"device": renderer.device.name, "driver": renderer.device.driver, "width": width,
+                                 "height": height, "step": step, "scene": scene.name,
+                                 "triangles": scene.triangle_count, "accel": accel, "primary": spec.primary,
+                                 "spp": spec.spp, "seed": spec.seed, "status": f"refused: {e}", **stamp})  # fmt: skip
                 if on_done:
                     on_done()
     return rows

@@ -220,6 +220,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     write_csv(rows, csv_path)
     plot_fps(rows, csv_path.with_suffix(".png"), title + f", commit {rows[0]['commit']}")
     print(bench_table(rows))
+    for row in rows:
+        if row["status"] != "ok":
+            where = f"{row['width']}x{row['height']} step {row['step']} {row['accel']}"
+            detail = f" ({row['truncated_pixels']} pixels cut short by the driver's loop cap; figures invalid)"
+            print(f"hybridvk: warning: {where}: {row['status']}" + (detail if row["status"] == "truncated" else ""),
+                  file=sys.stderr)  # fmt: skip
     if args.compare_thesis:
         comparison = thesis_comparison(rows)
         write_csv(comparison, args.out / f"bench-{stamp}-thesis.csv", COMPARISON_COLUMNS)

@@ -23,6 +23,7 @@ HVK_ERROR_UNSUPPORTED = 4
 
 ACCEL_MODES = {"none": 0, "spheres": 1, "bvh": 2}
 SKIPS = {"enclosure": 1, "horizon": 2}  # HVK_SKIP_*: work that provably cannot change the answer
+NODE_FETCH = {"storage": 0, "texel": 1}  # HVK_FETCH_*: where --accel bvh reads its nodes
 PRIMARY_MODES = {"raster": 0, "ray": 1}
 DEVICE_TYPES = {0: "other", 1: "integrated-gpu", 2: "discrete-gpu", 3: "virtual-gpu", 4: "cpu"}
 
@@ -51,6 +52,8 @@ class _DeviceInfo(ctypes.Structure):
         ("subgroup_size", ctypes.c_uint32),
         ("timestamp_valid_bits", ctypes.c_uint32),
         ("timestamp_period_ns", ctypes.c_float),
+        ("max_texel_buffer_elements", ctypes.c_uint32),
+        ("loop_iteration_cap", ctypes.c_uint32),
         ("reserved", ctypes.c_uint32),
         ("max_memory_allocation_size", ctypes.c_uint64),
         ("device_local_heap_bytes", ctypes.c_uint64),
@@ -66,6 +69,7 @@ class _Config(ctypes.Structure):
         ("primary", ctypes.c_uint32),
         ("seed", ctypes.c_uint32),
         ("skips", ctypes.c_uint32),
+        ("bvh_node_fetch", ctypes.c_uint32),
         ("eye", ctypes.c_float * 3),
         ("target", ctypes.c_float * 3),
         ("up", ctypes.c_float * 3),
@@ -131,6 +135,7 @@ class DeviceInfo:
     subgroup_size: int
     timestamp_valid_bits: int
     timestamp_period_ns: float
+    loop_iteration_cap: int  # lavapipe stops all loops of an invocation after this many (0: no cap)
     max_memory_allocation_size: int
     device_local_heap_bytes: int
 
@@ -159,6 +164,7 @@ class FrameConfig:
     light_radius: float
     shadow_offset: float
     skips: tuple[str, ...] = ()
+    bvh_node_fetch: str = "texel"  # measured faster on lavapipe: see native/layouts.hpp (BvhNode)
     ambient: float = 0.15
     diffuse: float = 0.75
     specular: float = 0.25
@@ -207,7 +213,7 @@ def _load() -> ctypes.CDLL:
         "hvk_bvh_build": ([_F32P, c_u32, _F32P, _U32P, ctypes.POINTER(_BvhInfo)], c_int),
         "hvk_configure": ([vp, ctypes.POINTER(_Config), _F64P], c_int),
         "hvk_render": ([vp, c_u32, ctypes.POINTER(_FrameTiming)], c_int),
-        "hvk_count_tests": ([vp, _U64P, _U64P], c_int),
+        "hvk_count_tests": ([vp, _U64P, _U64P, _U64P], c_int),
         "hvk_read_shadow": ([vp, _F32P], c_int),
         "hvk_read_gbuffer": ([vp, _F32P, _F32P], c_int),
         "hvk_read_final": ([vp, ctypes.POINTER(ctypes.c_uint8)], c_int),
@@ -245,6 +251,7 @@ def _describe(index: int, d: _DeviceInfo) -> DeviceInfo:
         subgroup_size=d.subgroup_size,
         timestamp_valid_bits=d.timestamp_valid_bits,
         timestamp_period_ns=d.timestamp_period_ns,
+        loop_iteration_cap=d.loop_iteration_cap,
         max_memory_allocation_size=d.max_memory_allocation_size,
         device_local_heap_bytes=d.device_local_heap_bytes,
     )
@@ -274,6 +281,13 @@ def resolve_device(selector: str | None) -> int:
             return d.index
     names = ", ".join(f"{d.index}: {d.name}" for d in devices)
     raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"no device matches {selector!r} (have {names})")
+
+
+@dataclass(frozen=True)
+class TestCounts:
+    triangle_tests: int
+    shadow_rays: int
+    truncated_pixels: int  # pixels whose loops the driver cut short: their shadow factor is wrong
 
 
 @dataclass(frozen=True)
@@ -418,6 +432,9 @@ class Renderer:
         if unknown:
             raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown skip {sorted(unknown)[0]!r}")
         c.skips = sum(SKIPS[s] for s in set(cfg.skips))
+        if cfg.bvh_node_fetch not in NODE_FETCH:
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown bvh_node_fetch {cfg.bvh_node_fetch!r}")
+        c.bvh_node_fetch = NODE_FETCH[cfg.bvh_node_fetch]
         c.accel, c.primary = ACCEL_MODES[cfg.accel], PRIMARY_MODES[cfg.primary]
         c.eye[:], c.target[:], c.up[:] = cfg.eye, cfg.target, cfg.up
         c.fov_y_deg, c.z_near, c.z_far = cfg.fov_y_deg, cfg.z_near, cfg.z_far
@@ -447,11 +464,11 @@ class Renderer:
         _check(self._lib.hvk_scene_stats_get(self._h, ctypes.byref(s)))
         return SceneStats(**{f[0]: getattr(s, f[0]) for f in _SceneStats._fields_ if f[0] != "reserved"})
 
-    def count_tests(self) -> tuple[int, int]:
-        """(ray-triangle tests, shadow rays) of one shadow pass, counted exactly on the device."""
-        tests, rays = ctypes.c_uint64(0), ctypes.c_uint64(0)
-        _check(self._lib.hvk_count_tests(self._h, ctypes.byref(tests), ctypes.byref(rays)))
-        return int(tests.value), int(rays.value)
+    def count_tests(self) -> TestCounts:
+        """One shadow pass counted exactly on the device (an extra, untimed pass)."""
+        tests, rays, truncated = ctypes.c_uint64(0), ctypes.c_uint64(0), ctypes.c_uint64(0)
+        _check(self._lib.hvk_count_tests(self._h, ctypes.byref(tests), ctypes.byref(rays), ctypes.byref(truncated)))
+        return TestCounts(int(tests.value), int(rays.value), int(truncated.value))
 
     def read_shadow(self) -> npt.NDArray[np.float32]:
         cfg = self.config

@@ -37,22 +37,35 @@ def read_csv(path: Path) -> list[Row]:
 
 
 def format_table(headers: Sequence[str], body: Sequence[Sequence[object]]) -> str:
-    cells = [[_cell(v) if not isinstance(v, float) else f"{v:.1f}" if abs(v) >= 10 else f"{v:.3g}" for v in r]
-             for r in body]  # fmt: skip
+    def fmt(v: object) -> str:
+        if not isinstance(v, float):
+            return _cell(v)
+        return "-" if math.isnan(v) else f"{v:.1f}" if abs(v) >= 10 else f"{v:.3g}"
+
+    cells = [[fmt(v) for v in r] for r in body]
     widths = [max(len(h), *(len(r[i]) for r in cells)) if cells else len(h) for i, h in enumerate(headers)]
     lines = ["  ".join(h.rjust(w) for h, w in zip(headers, widths, strict=True))]
     lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in cells]
     return "\n".join(lines)
 
 
+def _num(r: Row, key: str) -> float:
+    v = r.get(key, "")
+    return float(str(v)) if v != "" else float("nan")
+
+
+def valid(rows: Sequence[Row]) -> list[Row]:
+    """Rows whose figures stand: measured, and no pixel's loops cut short by the driver."""
+    return [r for r in rows if r.get("status", "ok") == "ok"]
+
+
 def bench_table(rows: Sequence[Row]) -> str:
     headers = ["res", "step", "triangles", "accel", "primary", "fps", "frame_ms", "p5", "p95", "raster_ms",
-               "shadow_ms", "Mrays/s", "Gtests/s"]  # fmt: skip
+               "shadow_ms", "Mrays/s", "Gtests/s", "status"]  # fmt: skip
+    keys = ["fps", "frame_ms", "frame_ms_p5", "frame_ms_p95", "raster_ms", "shadow_ms", "mrays_per_s", "gtests_per_s"]
     body = [
-        [f"{r['width']}x{r['height']}", r["step"], r["triangles"], r["accel"], r["primary"], float(str(r["fps"])),
-         float(str(r["frame_ms"])), float(str(r["frame_ms_p5"])), float(str(r["frame_ms_p95"])),
-         float(str(r["raster_ms"])), float(str(r["shadow_ms"])), float(str(r["mrays_per_s"])),
-         float(str(r["gtests_per_s"]))]
+        [f"{r['width']}x{r['height']}", r["step"], r["triangles"], r["accel"], r["primary"],
+         *(_num(r, k) for k in keys), str(r.get("status", "ok")).split(":")[0]]
         for r in rows
     ]  # fmt: skip
     return format_table(headers, body)
@@ -74,7 +87,7 @@ def thesis_comparison(rows: Sequence[Row]) -> list[Row]:
     figures = {(int(str(f["width"])), int(str(f["height"])), thesis_step(int(str(f["triangles"]))), f["accel"]): f
                for f in thesis_figures()}  # fmt: skip
     out: list[Row] = []
-    for r in rows:
+    for r in valid(rows):
         key = (int(str(r["width"])), int(str(r["height"])), int(str(r["step"])), r["accel"])
         f = figures.get(key)
         if f is None:
@@ -107,7 +120,7 @@ def plot_fps(rows: Sequence[Row], path: Path, title: str) -> None:
 
     fig, (ax_fps, ax_rays) = plt.subplots(1, 2, figsize=(12, 4.8))
     series: dict[tuple[str, str], list[Row]] = {}
-    for r in rows:
+    for r in valid(rows):
         series.setdefault((f"{r['width']}x{r['height']}", str(r["accel"])), []).append(r)
     for (res, accel), unsorted in sorted(series.items()):
         rs = sorted(unsorted, key=lambda r: int(str(r["triangles"])))

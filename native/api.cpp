@@ -148,12 +148,13 @@ int hvk_render(hvk_context* ctx, uint32_t frames, hvk_frame_timing* timings) {
     });
 }
 
-int hvk_count_tests(hvk_context* ctx, uint64_t* triangle_tests, uint64_t* shadow_rays) {
+int hvk_count_tests(hvk_context* ctx, uint64_t* triangle_tests, uint64_t* shadow_rays, uint64_t* truncated_pixels) {
     return guarded([&] {
         need(ctx, "context");
         need(triangle_tests, "triangle_tests");
         need(shadow_rays, "shadow_rays");
-        ctx->renderer.count_tests(triangle_tests, shadow_rays);
+        need(truncated_pixels, "truncated_pixels");
+        ctx->renderer.count_tests(triangle_tests, shadow_rays, truncated_pixels);
     });
 }
 

@@ -64,6 +64,17 @@ Buffer make_uploaded_buffer(const Context& ctx, const void* data, VkDeviceSize s
     return dst;
 }
 
+UniqueBufferView make_texel_view(const Context& ctx, const Buffer& buffer) {
+    VkBufferViewCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
+    info.buffer = buffer.buffer;
+    info.format = VK_FORMAT_R32G32B32A32_SFLOAT;
+    info.offset = 0;
+    info.range = VK_WHOLE_SIZE;
+    VkBufferView view = VK_NULL_HANDLE;
+    VK_CHECK(vkCreateBufferView(ctx.device(), &info, nullptr, &view));
+    return UniqueBufferView(ctx.device(), view);
+}
+
 Image make_image(const Context& ctx, uint32_t width, uint32_t height, VkFormat format, uint32_t texel_bytes,
                  VkImageUsageFlags usage, VkImageAspectFlags aspect) {
     Image img;

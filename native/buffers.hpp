@@ -62,6 +62,9 @@ struct Image {
     MemoryTicket ticket;
 };
 
+// An RGBA32F view of the whole buffer, for a uniform texel buffer binding.
+UniqueBufferView make_texel_view(const Context& ctx, const Buffer& buffer);
+
 Image make_image(const Context& ctx, uint32_t width, uint32_t height, VkFormat format, uint32_t texel_bytes,
                  VkImageUsageFlags usage, VkImageAspectFlags aspect);
 

@@ -135,6 +135,10 @@ hvk_device_info describe(VkPhysicalDevice physical) {
     info.max_compute_work_group_invocations = p.limits.maxComputeWorkGroupInvocations;
     info.subgroup_size = subgroup.subgroupSize;
     info.timestamp_period_ns = p.limits.timestampPeriod;
+    info.max_texel_buffer_elements = p.limits.maxTexelBufferElements;
+    // gallivm (llvmpipe/lavapipe) stops all loops of a shader invocation after 65535 iterations
+    // in total (LP_MAX_TGSI_LOOP_ITERATIONS, shared by every loop), without any error.
+    info.loop_iteration_cap = driver.driverID == VK_DRIVER_ID_MESA_LLVMPIPE ? 65535u : 0u;
 
     VkPhysicalDeviceMaintenance3Properties m3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_3_PROPERTIES};
     VkPhysicalDeviceProperties2 props3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2};

@@ -40,6 +40,7 @@ class Handle {
 using UniqueBuffer = Handle<VkBuffer, vkDestroyBuffer>;
 using UniqueImage = Handle<VkImage, vkDestroyImage>;
 using UniqueImageView = Handle<VkImageView, vkDestroyImageView>;
+using UniqueBufferView = Handle<VkBufferView, vkDestroyBufferView>;
 using UniqueMemory = Handle<VkDeviceMemory, vkFreeMemory>;
 using UniqueShaderModule = Handle<VkShaderModule, vkDestroyShaderModule>;
 using UniquePipeline = Handle<VkPipeline, vkDestroyPipeline>;

@@ -21,7 +21,8 @@ enum Binding : uint32_t {
     kFinal = 10,      // rgba8 image: composited frame
     kBvhNodes = 11,   // storage: BvhNode per interior node (--accel bvh)
     kBvhIds = 12,     // storage: uint per triangle, BVH order -> scene order (primary shading)
-    kBindingCount = 13
+    kBvhTexels = 13,  // uniform texel buffer: the same BvhNodes, RGBA32F, 4 texels per node
+    kBindingCount = 14
 };
 
 struct alignas(16) Vec4 {
@@ -59,7 +60,11 @@ struct Object {  // 32 bytes
 };
 static_assert(sizeof(Object) == 32 && offsetof(Object, range) == 16, "Object must match bindings.glsl");
 
-// Two child boxes per node, 64 bytes (see bvh.hpp and glsl/common/bvh.glsl):
+// Two child boxes per node, 64 bytes (see bvh.hpp and glsl/common/bvh.glsl). Traversal reads
+// nodes through a uniform texel buffer by default (HVK_FETCH_TEXEL): on lavapipe a storage-buffer
+// read whose address differs per lane is a scalar loop, a texel fetch is not. Measured in one
+// process, interleaved, 640x480 spp 3 (results/bvh-node-fetch.csv): the shadow pass takes 0.74x,
+// 0.70x and 0.79x the storage-buffer time at steps 5, 8 and 10.
 //   left_min.xyz / left_max.xyz: left child's box; left_min.w: its reference (uint bits: node
 //   index, or kBvhLeafBit | first triangle); left_max.w: its leaf triangle count. Same for right.
 struct BvhNode {

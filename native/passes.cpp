@@ -20,7 +20,8 @@ constexpr uint32_t kTimestamps = 4;
 constexpr uint32_t kLocalSize = 8;  // every compute pass runs 8x8 invocations per workgroup
 
 // Specialization constant ids, as declared in shadow.comp / primary.comp.
-constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2, kSpecSkipHorizon = 3, kSpecSkipEnclosure = 4;
+constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2, kSpecSkipHorizon = 3, kSpecSkipEnclosure = 4,
+                   kSpecNodeFetch = 5;
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -39,6 +40,7 @@ void check_config(const hvk_config& c, const hvk_device_info& info) {
     if (c.accel > HVK_ACCEL_BVH) bad("unknown accel mode " + std::to_string(c.accel));
     if (c.primary > HVK_PRIMARY_RAY) bad("unknown primary mode " + std::to_string(c.primary));
     if (c.skips & ~(HVK_SKIP_ENCLOSURE | HVK_SKIP_HORIZON)) bad("unknown skip bits " + std::to_string(c.skips));
+    if (c.bvh_node_fetch > HVK_FETCH_TEXEL) bad("unknown bvh_node_fetch " + std::to_string(c.bvh_node_fetch));
     if (!finite3(c.eye) || !finite3(c.target) || !finite3(c.up) || !finite3(c.light_center))
         bad("camera/light not finite");
     if (!(c.fov_y_deg > 0.0f && c.fov_y_deg < 180.0f)) bad("fov_y_deg must be in (0, 180)");
@@ -116,6 +118,26 @@ void to_general_layout(VkCommandBuffer cmd, const std::vector<const Image*>& ima
     }
     vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, 0, 0, nullptr, 0,
                          nullptr, static_cast<uint32_t>(barriers.size()), barriers.data());
+}
+
+// Refuses configurations whose brute-force loops must run past the driver's loop cap (see
+// hvk_device_info.loop_iteration_cap): their answer would be silently wrong. Only lower bounds
+// are checked here; the counting pass detects the rest at run time.
+void check_loop_cap(const hvk_config& c, const SceneBuffers& s, bool skip_enclosure, uint32_t cap) {
+    if (cap == 0 || c.accel == HVK_ACCEL_BVH) return;
+    const uint64_t skipped = skip_enclosure ? s.enclosure_triangles : 0;
+    const uint64_t per_ray =
+        c.accel == HVK_ACCEL_NONE ? s.triangle_count - skipped : s.object_count - (skip_enclosure ? 1 : 0);
+    const char* what = c.accel == HVK_ACCEL_NONE ? "triangles" : "objects";
+    auto refuse = [&](uint64_t iterations, const char* pass) {
+        fail(HVK_ERROR_UNSUPPORTED, std::string(pass) + " needs at least " + std::to_string(iterations) +
+                                        " loop iterations per invocation (" + what + "), past lavapipe's cap of " +
+                                        std::to_string(cap) +
+                                        " after which it silently ends every loop; use --accel bvh");
+    };
+    if (uint64_t(c.spp) * per_ray >= cap) refuse(uint64_t(c.spp) * per_ray, "the shadow pass");
+    const uint64_t primary = c.accel == HVK_ACCEL_NONE ? s.triangle_count : s.object_count;
+    if (c.primary == HVK_PRIMARY_RAY && primary >= cap) refuse(primary, "the primary-ray pass");
 }
 
 // Inward planes of the enclosure's faces, and whether the enclosure is convex: every one of its
@@ -196,7 +218,8 @@ std::vector<Specialization> shadow_constants(const FrameResources& f, bool count
             {kSpecAccel, f.cfg.accel},
             {kSpecCountTests, count_tests ? 1u : 0u},
             {kSpecSkipHorizon, (f.cfg.skips & HVK_SKIP_HORIZON) ? 1u : 0u},
-            {kSpecSkipEnclosure, f.skip_enclosure ? 1u : 0u}};
+            {kSpecSkipEnclosure, f.skip_enclosure ? 1u : 0u},
+            {kSpecNodeFetch, f.cfg.bvh_node_fetch}};
 }
 }  // namespace
 
@@ -204,7 +227,9 @@ Renderer::Renderer(const Context& ctx)
     : ctx_(ctx),
       set_layout_(make_binding_table_layout(ctx)),
       pipeline_layout_(make_pipeline_layout(ctx, set_layout_)),
-      render_pass_(make_gbuffer_render_pass(ctx)) {}
+      render_pass_(make_gbuffer_render_pass(ctx)),
+      empty_texels_(make_buffer(ctx, 64, VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, false)),
+      empty_texel_view_(make_texel_view(ctx, empty_texels_)) {}
 
 Renderer::~Renderer() { vkDeviceWaitIdle(ctx_.device()); }
 
@@ -319,8 +344,10 @@ void Renderer::ensure_bvh() {
         ids.push_back(t);
     }
     auto buffers = std::make_unique<SceneBuffers::BvhBuffers>();
-    buffers->nodes = make_uploaded_buffer(ctx_, bvh.nodes.data(), bvh.nodes.size() * sizeof(BvhNode),
-                                          VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    buffers->nodes =
+        make_uploaded_buffer(ctx_, bvh.nodes.data(), bvh.nodes.size() * sizeof(BvhNode),
+                             VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
+    buffers->node_texels = make_texel_view(ctx_, buffers->nodes);
     buffers->triangles = make_uploaded_buffer(ctx_, ordered.data(), ordered.size() * sizeof(ShadowTriangle),
                                               VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     buffers->ids =
@@ -352,6 +379,7 @@ double Renderer::configure(const hvk_config& cfg) {
     if (!scene_) fail(HVK_ERROR_INVALID_ARGUMENT, "configure before set_scene");
     check_config(cfg, ctx_.info());
     const bool skip_enclosure = enclosure_skip_exact(cfg);
+    check_loop_cap(cfg, *scene_, skip_enclosure, ctx_.info().loop_iteration_cap);
     const FrameParams params = frame_params(cfg, *scene_, skip_enclosure);
 
     // Refuse before allocating when the images alone cannot fit (an absurd resolution).
@@ -364,7 +392,14 @@ double Renderer::configure(const hvk_config& cfg) {
                                           " MiB device heap");
 
     frame_.reset();
-    if (cfg.accel == HVK_ACCEL_BVH) ensure_bvh();
+    if (cfg.accel == HVK_ACCEL_BVH) {
+        ensure_bvh();
+        const uint64_t texels = uint64_t(scene_->bvh->stats.nodes) * 4;
+        if (cfg.bvh_node_fetch == HVK_FETCH_TEXEL && texels > ctx_.info().max_texel_buffer_elements)
+            fail(HVK_ERROR_UNSUPPORTED, "BVH of " + std::to_string(texels) + " texels exceeds maxTexelBufferElements " +
+                                            std::to_string(ctx_.info().max_texel_buffer_elements) +
+                                            "; read nodes from a storage buffer instead");
+    }
     const bool bvh = cfg.accel == HVK_ACCEL_BVH;
     auto f = std::make_unique<FrameResources>();
     f->cfg = cfg;
@@ -394,7 +429,8 @@ double Renderer::configure(const hvk_config& cfg) {
     });
 
     // Descriptors: one set holds the whole binding table.
-    std::array<VkDescriptorPoolSize, 3> sizes{{{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 1},
+    std::array<VkDescriptorPoolSize, 4> sizes{{{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 1},
+                                               {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, 1},
                                                {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 6},
                                                {VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, 6}}};
     VkDescriptorPoolCreateInfo pool_info{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
@@ -436,13 +472,16 @@ double Renderer::configure(const hvk_config& cfg) {
             default: return f->final_image;
         }
     };
+    const VkBufferView texel_view = bvh ? scene_->bvh->node_texels.get() : empty_texel_view_.get();
     for (uint32_t b = 0; b < kBindingCount; ++b) {
         writes[b] = {VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
         writes[b].dstSet = f->set;
         writes[b].dstBinding = b;
         writes[b].descriptorCount = 1;
         writes[b].descriptorType = binding_type(b);
-        if (writes[b].descriptorType == VK_DESCRIPTOR_TYPE_STORAGE_IMAGE) {
+        if (writes[b].descriptorType == VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER) {
+            writes[b].pTexelBufferView = &texel_view;
+        } else if (writes[b].descriptorType == VK_DESCRIPTOR_TYPE_STORAGE_IMAGE) {
             image_infos[b] = {VK_NULL_HANDLE, image_of(b).view, VK_IMAGE_LAYOUT_GENERAL};
             writes[b].pImageInfo = &image_infos[b];
         } else {
@@ -480,9 +519,10 @@ double Renderer::configure(const hvk_config& cfg) {
 
     // Pipeline creation is timed on its own: lavapipe JIT-compiles every shader here.
     const auto t0 = std::chrono::steady_clock::now();
-    f->gbuffer_pipeline =
-        raster ? make_raster_pipeline(ctx_, pipeline_layout_, render_pass_)
-               : make_compute_pipeline(ctx_, pipeline_layout_, primary_comp_spirv(), {{kSpecAccel, cfg.accel}});
+    f->gbuffer_pipeline = raster
+                              ? make_raster_pipeline(ctx_, pipeline_layout_, render_pass_)
+                              : make_compute_pipeline(ctx_, pipeline_layout_, primary_comp_spirv(),
+                                                      {{kSpecAccel, cfg.accel}, {kSpecNodeFetch, cfg.bvh_node_fetch}});
     f->shadow_pipeline =
         make_compute_pipeline(ctx_, pipeline_layout_, shadow_comp_spirv(), shadow_constants(*f, false));
     f->composite_pipeline = make_compute_pipeline(ctx_, pipeline_layout_, composite_comp_spirv(), {});
@@ -592,7 +632,7 @@ const FrameResources& Renderer::rendered_frame() const {
     return *frame_;
 }
 
-void Renderer::count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays) {
+void Renderer::count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays, uint64_t* truncated_pixels) {
     rendered_frame();
     FrameResources& f = *frame_;
     if (!f.shadow_count_pipeline)
@@ -612,12 +652,14 @@ void Renderer::count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays) {
     read_buffer(ctx_, f.test_counts, counts.data());
     std::vector<float> position(pixels * 4);
     read_image(ctx_, f.position, position.data());
-    uint64_t tests = 0, surfaces = 0;
+    uint64_t tests = 0, surfaces = 0, truncated = 0;
     for (size_t i = 0; i < pixels; ++i) {
-        tests += counts[i];
+        tests += counts[i] & 0x7fffffffu;
+        truncated += counts[i] >> 31;  // shadow.comp: top bit = a loop was cut short
         surfaces += position[4 * i + 3] != 0.0f;
     }
     *triangle_tests = tests;
+    *truncated_pixels = truncated;
     *shadow_rays = surfaces * f.cfg.spp;
 }
 

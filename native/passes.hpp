@@ -34,6 +34,7 @@ struct SceneBuffers {
     std::vector<ShadowTriangle> host_triangles;
     struct BvhBuffers {
         Buffer nodes, triangles, ids;
+        UniqueBufferView node_texels;
         BvhStats stats;
     };
     std::unique_ptr<BvhBuffers> bvh;
@@ -54,7 +55,7 @@ class Renderer {
     hvk_scene_stats scene_stats() const;
     double configure(const hvk_config& cfg);
     void render(uint32_t frames, hvk_frame_timing* timings);
-    void count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays);
+    void count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays, uint64_t* truncated_pixels);
     void read_shadow(float* out) const;
     void read_gbuffer(float* position, float* normal) const;
     void read_final(uint8_t* rgba) const;
@@ -69,6 +70,8 @@ class Renderer {
     UniqueDescriptorSetLayout set_layout_;
     UniquePipelineLayout pipeline_layout_;
     UniqueRenderPass render_pass_;
+    Buffer empty_texels_;  // bound at kBvhTexels when there is no BVH: the table stays complete
+    UniqueBufferView empty_texel_view_;
     std::unique_ptr<SceneBuffers> scene_;
     std::unique_ptr<FrameResources> frame_;
 };

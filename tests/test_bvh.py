@@ -193,7 +193,7 @@ def test_skips_together_cut_work(renderer: Renderer) -> None:
     for skips in ((), ("enclosure", "horizon")):
         renderer.configure(frame_config(scene, 64, 48, accel="bvh", skips=skips))
         renderer.render(1)
-        counts[skips] = renderer.count_tests()[0]
+        counts[skips] = renderer.count_tests().triangle_tests
     assert counts[("enclosure", "horizon")] < counts[()]
 
 

@@ -8,6 +8,7 @@ multiples of 1/spp, so they are compared exactly, never within a tolerance.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass, replace
 
@@ -296,7 +297,8 @@ def test_count_tests_match_reference(renderer: Renderer, step_scenes: dict[int, 
     cfg = _config(scene, "none")
     frame = _render(renderer, cfg)
     expected = _check_shadow(scene, cfg, frame, f"step {step} counts")
-    tests, rays = renderer.count_tests()
+    tests, rays, truncated = dataclasses.astuple(renderer.count_tests())
+    assert truncated == 0
     assert rays == int(expected.surface.sum()) * cfg.spp
     want = ref.count_tests_none(expected.blockers, scene.triangle_count)
     assert tests <= rays * scene.triangle_count
@@ -305,7 +307,7 @@ def test_count_tests_match_reference(renderer: Renderer, step_scenes: dict[int, 
 
     renderer.configure(replace(cfg, accel="spheres"))
     renderer.render(1)
-    culled, culled_rays = renderer.count_tests()
+    culled, culled_rays, _ = dataclasses.astuple(renderer.count_tests())
     want_culled = ref.count_tests_spheres(
         expected.blockers, expected.origins, expected.targets, scene.object_spheres(), scene.object_ranges
     )

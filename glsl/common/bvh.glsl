@@ -10,6 +10,12 @@ const uint BVH_STACK = 64u;
 const uint BVH_LEAF = 0x80000000u;
 const float BVH_MISS = 3.0e38;
 
+#define FETCH_STORAGE 0u
+#define FETCH_TEXEL 1u
+// NODE_FETCH (a specialization constant of the pass) picks where nodes are read from; see the
+// measurement in results/bvh-node-fetch.csv and the choice in native/layouts.hpp (BvhNode).
+vec4 bvh_node(uint i) { return NODE_FETCH == FETCH_TEXEL ? texelFetch(bvh_texels, int(i)) : bvh[i]; }
+
 // Entry distance of the ray into the box within [0, tmax], or BVH_MISS.
 float box_entry(vec3 o, vec3 inv_d, vec3 lo, vec3 hi, float tmax) {
     vec3 t0 = (lo - o) * inv_d, t1 = (hi - o) * inv_d;
@@ -23,13 +29,15 @@ float box_entry(vec3 o, vec3 inv_d, vec3 lo, vec3 hi, float tmax) {
 bool test_leaf(vec3 o, vec3 d, uint first, uint count, bool any_hit, inout float tmax, inout uint hit_tri,
                inout bool found, inout uint tests) {
     float t;
-    for (uint i = first; i < first + count; ++i) {
+    uint i;
+    for (i = first; i < first + count; ++i) {
         if (COUNT_TESTS) tests++;
         if (hit_triangle(o, d, i, tmax, t)) {
             found = true; tmax = t; hit_tri = i;
             if (any_hit) return true;
         }
     }
+    if (COUNT_TESTS && i < first + count) g_truncated = true;  // see trace.glsl
     return false;
 }
 
@@ -41,10 +49,10 @@ bool trace_bvh(vec3 o, vec3 d, bool any_hit, inout float tmax, inout uint hit_tr
     vec3 inv_d = 1.0 / safe_d;
     uint stack[BVH_STACK];
     uint sp = 0u, node = 0u;
-    bool found = false;
+    bool found = false, exhausted = false;
     while (true) {
-        vec4 lmin = bvh[4u * node], lmax = bvh[4u * node + 1u];
-        vec4 rmin = bvh[4u * node + 2u], rmax = bvh[4u * node + 3u];
+        vec4 lmin = bvh_node(4u * node), lmax = bvh_node(4u * node + 1u);
+        vec4 rmin = bvh_node(4u * node + 2u), rmax = bvh_node(4u * node + 3u);
         uint lref = floatBitsToUint(lmin.w), rref = floatBitsToUint(rmin.w);
         float tl = box_entry(o, inv_d, lmin.xyz, lmax.xyz, tmax);
         float tr = box_entry(o, inv_d, rmin.xyz, rmax.xyz, tmax);
@@ -68,10 +76,14 @@ bool trace_bvh(vec3 o, vec3 d, bool any_hit, inout float tmax, inout uint hit_tr
         } else if (visit_r) {
             node = rref;
         } else {
-            if (sp == 0u) break;
+            if (sp == 0u) {
+                exhausted = true;
+                break;
+            }
             node = stack[--sp];
         }
     }
+    if (COUNT_TESTS && !exhausted) g_truncated = true;  // see trace.glsl
     return found;
 }
 #endif

@@ -6,6 +6,10 @@
 #define ACCEL_NONE 0u
 #define ACCEL_SPHERES 1u
 #define ACCEL_BVH 2u
+// lavapipe (gallivm) ends every loop of an invocation once all loops together have run 65535
+// iterations, silently. The counting variant records whether a loop stopped early, so a
+// benchmark can never report a truncated (wrong) shadow as a result.
+bool g_truncated = false;
 #include "bvh.glsl"
 
 // Returns true on a hit; `tmax` shrinks to the hit distance, `hit_tri` names the triangle.
@@ -26,26 +30,32 @@ bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, 
     float t;
     if (ACCEL == ACCEL_NONE) {
         uint n = frame.dims.w;
-        for (uint i = skipped; i < n; ++i) {
+        uint i;
+        for (i = skipped; i < n; ++i) {
             if (COUNT_TESTS) tests++;
             if (hit_triangle(o, d, i, tmax, t)) {
                 found = true; tmax = t; hit_tri = i;
                 if (any_hit) return true;
             }
         }
+        if (COUNT_TESTS && i < n) g_truncated = true;
     } else {
         uint n_obj = frame.counts.x;
-        for (uint j = skipped > 0u ? 1u : 0u; j < n_obj; ++j) {  // the enclosure is object 0
+        uint j;
+        for (j = skipped > 0u ? 1u : 0u; j < n_obj; ++j) {  // the enclosure is object 0
             if (!hit_sphere(o, d, objects[j].sphere, tmax)) continue;
             uint first = objects[j].range.x, end = first + objects[j].range.y;
-            for (uint i = first; i < end; ++i) {
+            uint i;
+            for (i = first; i < end; ++i) {
                 if (COUNT_TESTS) tests++;
                 if (hit_triangle(o, d, i, tmax, t)) {
                     found = true; tmax = t; hit_tri = i;
                     if (any_hit) return true;
                 }
             }
+            if (COUNT_TESTS && i < end) g_truncated = true;
         }
+        if (COUNT_TESTS && j < n_obj) g_truncated = true;
     }
     return found;
 }

@@ -28,6 +28,9 @@ extern "C" {
 #define HVK_PRIMARY_RASTER 0u
 #define HVK_PRIMARY_RAY 1u
 
+#define HVK_FETCH_STORAGE 0u /* storage buffer */
+#define HVK_FETCH_TEXEL 1u   /* uniform texel buffer (RGBA32F samplerBuffer) */
+
 /* Work skips (hvk_config.skips): each provably leaves the shadow factor unchanged. */
 #define HVK_SKIP_ENCLOSURE 1u /* shadow rays ignore the scene's convex enclosure (the room) */
 #define HVK_SKIP_HORIZON 2u   /* light entirely below the surface's horizon: 1, no rays */
@@ -49,6 +52,8 @@ typedef struct hvk_device_info {
     uint32_t subgroup_size;
     uint32_t timestamp_valid_bits;
     float timestamp_period_ns;
+    uint32_t max_texel_buffer_elements;
+    uint32_t loop_iteration_cap; /* lavapipe: every loop of an invocation together stops at this; 0 = none */
     uint32_t reserved;
     uint64_t max_memory_allocation_size;
     uint64_t device_local_heap_bytes;
@@ -60,7 +65,8 @@ typedef struct hvk_config {
     uint32_t accel;   /* HVK_ACCEL_* */
     uint32_t primary; /* HVK_PRIMARY_* */
     uint32_t seed;
-    uint32_t skips; /* HVK_SKIP_* bits */
+    uint32_t skips;          /* HVK_SKIP_* bits */
+    uint32_t bvh_node_fetch; /* HVK_FETCH_*: where --accel bvh reads its nodes from */
     float eye[3], target[3], up[3];
     float fov_y_deg, z_near, z_far;
     float light_center[3], light_radius;
@@ -126,8 +132,10 @@ HVK_API int hvk_bvh_build(const float* positions, uint32_t count, float* nodes, 
 HVK_API int hvk_configure(hvk_context* ctx, const hvk_config* cfg, double* pipeline_ms);
 /* Submits the recorded frame `frames` times, one timing record per frame. */
 HVK_API int hvk_render(hvk_context* ctx, uint32_t frames, hvk_frame_timing* timings);
-/* Runs the shadow pass once more in a counting variant: exact ray-triangle tests and rays cast. */
-HVK_API int hvk_count_tests(hvk_context* ctx, uint64_t* triangle_tests, uint64_t* shadow_rays);
+/* Runs the shadow pass once more in a counting variant: exact ray-triangle tests, rays cast, and
+ * pixels whose loops the driver cut short (lavapipe's loop cap; their shadow factor is wrong). */
+HVK_API int hvk_count_tests(hvk_context* ctx, uint64_t* triangle_tests, uint64_t* shadow_rays,
+                            uint64_t* truncated_pixels);
 
 /* Read back the last frame. shadow: H*W f32. position, normal: H*W*4 f32. rgba: H*W*4 u8. */
 HVK_API int hvk_read_shadow(hvk_context* ctx, float* shadow);
