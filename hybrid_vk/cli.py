@@ -223,9 +223,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
     for row in rows:
         if row["status"] != "ok":
             where = f"{row['width']}x{row['height']} step {row['step']} {row['accel']}"
-            detail = f" ({row['truncated_pixels']} pixels cut short by the driver's loop cap; figures invalid)"
-            print(f"hybridvk: warning: {where}: {row['status']}" + (detail if row["status"] == "truncated" else ""),
-                  file=sys.stderr)  # fmt: skip
+            detail = ""
+            if row["status"] == "truncated":
+                detail = f" ({row['truncated_pixels']} pixels cut short by the driver's loop cap; figures invalid)"
+            print(f"hybridvk: warning: {where}: {row['status']}{detail}", file=sys.stderr)
     if args.compare_thesis:
         comparison = thesis_comparison(rows)
         write_csv(comparison, args.out / f"bench-{stamp}-thesis.csv", COMPARISON_COLUMNS)

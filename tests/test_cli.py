@@ -197,3 +197,18 @@ def test_bench_bvh_records_build_and_skips(tmp_path: Path) -> None:
         assert r["skips"] == "enclosure+horizon" and float(r["bvh_build_ms"]) >= 0 and int(r["bvh_depth"]) >= 1
         assert int(r["ray_triangle_tests"]) < int(spheres[r["step"]]["ray_triangle_tests"])
     assert all(r["skips"] == "-" and r["bvh_build_ms"] == "" for r in spheres.values())
+
+
+def test_bench_marks_a_refused_configuration(tmp_path: Path) -> None:
+    # On lavapipe, brute force at step 8 (52 500 triangles x 3 spp) passes the loop cap: refused.
+    p = hybridvk(["bench", "--res", "16x12", "--steps", "8", "--accel", "none", "--frames", "1", "--warmup", "0",
+                  "--out", str(tmp_path)], tmp_path)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    (path,) = tmp_path.glob("bench-*.csv")
+    with open(path) as fh:
+        rows = {r["step"]: r for r in csv.DictReader(fh)}
+    assert all(rows[str(k)]["status"] == "ok" for k in range(1, 8))
+    assert rows["8"]["status"].startswith("refused: ") and "65535" in rows["8"]["status"] and rows["8"]["fps"] == ""
+    warnings = [ln for ln in p.stderr.splitlines() if ln.startswith("hybridvk: warning:")]
+    assert len(warnings) == 1 and "step 8 none: refused" in warnings[0]
+    assert "Traceback" not in p.stderr
