@@ -63,8 +63,8 @@ static_assert(sizeof(Object) == 32 && offsetof(Object, range) == 16, "Object mus
 // Two child boxes per node, 64 bytes (see bvh.hpp and glsl/common/bvh.glsl). Traversal reads
 // nodes through a uniform texel buffer by default (HVK_FETCH_TEXEL): on lavapipe a storage-buffer
 // read whose address differs per lane is a scalar loop, a texel fetch is not. Measured in one
-// process, interleaved, 640x480 spp 3 (results/bvh-node-fetch.csv): the shadow pass takes 0.74x,
-// 0.70x and 0.79x the storage-buffer time at steps 5, 8 and 10.
+// process, interleaved, 640x480 spp 3 (results/bvh-node-fetch.csv): the shadow pass takes 0.72x,
+// 0.74x and 0.80x the storage-buffer time at steps 5, 8 and 10.
 //   left_min.xyz / left_max.xyz: left child's box; left_min.w: its reference (uint bits: node
 //   index, or kBvhLeafBit | first triangle); left_max.w: its leaf triangle count. Same for right.
 struct BvhNode {
