@@ -8,6 +8,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_package(Vulkan REQUIRED)
+find_package(Threads REQUIRED)
 find_program(GLSLANG_VALIDATOR glslangValidator REQUIRED)
 
 # glsl/*.{vert,frag,comp} -> SPIR-V as C arrays in generated headers, embedded in the library.
@@ -34,7 +35,7 @@ add_library(hybridvk SHARED
   native/api.cpp native/buffers.cpp native/bvh.cpp native/check.cpp native/context.cpp
   native/passes.cpp native/pipelines.cpp native/shaders.cpp ${SPIRV_HEADERS})
 target_include_directories(hybridvk PRIVATE native native/include ${CMAKE_BINARY_DIR}/spirv)
-target_link_libraries(hybridvk PRIVATE Vulkan::Vulkan)
+target_link_libraries(hybridvk PRIVATE Vulkan::Vulkan Threads::Threads)
 target_compile_options(hybridvk PRIVATE -Wall -Wextra -Wpedantic -Wno-missing-field-initializers)
 set_target_properties(hybridvk PROPERTIES CXX_VISIBILITY_PRESET hidden)
 target_compile_definitions(hybridvk PRIVATE HVK_BUILD)

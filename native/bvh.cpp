@@ -5,8 +5,10 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <exception>
 #include <limits>
 #include <string>
+#include <thread>
 
 #include "check.hpp"
 
@@ -41,6 +43,7 @@ struct Box {
 // `count` triangles starting at `first` in the order array.
 struct BuildNode {
     Box box;
+    Box centroids;  // decides the bins
     uint32_t left_or_first = 0;
     uint32_t count = 0;
     uint32_t depth = 1;
@@ -52,108 +55,176 @@ struct Builder {
     std::vector<uint32_t> order;
     std::vector<BuildNode> nodes;
 
-    Box bounds(uint32_t first, uint32_t count) const {
-        Box b;
-        for (uint32_t i = first; i < first + count; ++i) b.grow(tri_box[order[i]]);
-        return b;
+    // Box of the triangles and box of their centroids, by a scan (the root, and index splits).
+    void bounds(uint32_t first, uint32_t count, Box& box, Box& centroids) const {
+        for (uint32_t i = first; i < first + count; ++i) {
+            box.grow(tri_box[i]);
+            centroids.grow(centroid[i].data());
+        }
     }
 
-    // Best binned-SAH split of [first, first + count): axis and bin boundary, or axis -1.
+    // Boxes and centroids move with their triangle, so every pass over a node reads memory in
+    // order instead of gathering through `order`.
+    void swap_triangles(uint32_t a, uint32_t b) {
+        std::swap(order[a], order[b]);
+        std::swap(tri_box[a], tri_box[b]);
+        std::swap(centroid[a], centroid[b]);
+    }
+
+    // Best binned-SAH split of the node: axis and bin boundary (axis -1: none), with both
+    // children's boxes and centroid boxes taken from the bins, so no child needs a rescan.
     struct Split {
         int axis = -1;
         int bin = 0;
         float cost = kInf;
         float lo = 0, scale = 0;
+        Box left, right;
     };
     Split find_split(const BuildNode& node) const {
-        Box cb;  // centroid bounds decide the bins
-        for (uint32_t i = node.left_or_first; i < node.left_or_first + node.count; ++i)
-            cb.grow(centroid[order[i]].data());
-        Split best;
+        const Box& cb = node.centroids;
+        std::array<float, 3> scale{};
         for (int a = 0; a < 3; ++a) {
             const float extent = cb.hi[a] - cb.lo[a];
-            if (!(extent > 0)) continue;
-            const float scale = kBins / extent;
-            std::array<Box, kBins> bin_box;
-            std::array<uint32_t, kBins> bin_count{};
-            for (uint32_t i = node.left_or_first; i < node.left_or_first + node.count; ++i) {
-                const uint32_t t = order[i];
-                const int b = std::min(kBins - 1, int((centroid[t][a] - cb.lo[a]) * scale));
-                bin_count[b]++;
-                bin_box[b].grow(tri_box[t]);
+            scale[a] = extent > 0 ? kBins / extent : 0.0f;
+        }
+        // One pass over the node's triangles bins all three axes.
+        std::array<std::array<Box, kBins>, 3> bin_box;
+        std::array<std::array<uint32_t, kBins>, 3> bin_count{};
+        for (uint32_t i = node.left_or_first; i < node.left_or_first + node.count; ++i) {
+            const float* c = centroid[i].data();
+            for (int a = 0; a < 3; ++a) {
+                const int b = std::min(kBins - 1, int((c[a] - cb.lo[a]) * scale[a]));
+                bin_count[a][b]++;
+                bin_box[a][b].grow(tri_box[i]);
             }
-            // Sweep: areas and counts left of each boundary, then right of it.
-            std::array<float, kBins - 1> left_area, right_area;
+        }
+        Split best;
+        for (int a = 0; a < 3; ++a) {
+            if (scale[a] == 0.0f) continue;
+            // Sweep: boxes and counts left of each boundary, then right of it.
+            std::array<Box, kBins - 1> left_box, right_box;
             std::array<uint32_t, kBins - 1> left_n, right_n;
             Box lb, rb;
             uint32_t ln = 0, rn = 0;
             for (int i = 0; i < kBins - 1; ++i) {
-                lb.grow(bin_box[i]);
-                ln += bin_count[i];
-                left_area[i] = lb.area();
+                lb.grow(bin_box[a][i]);
+                ln += bin_count[a][i];
+                left_box[i] = lb;
                 left_n[i] = ln;
-                rb.grow(bin_box[kBins - 1 - i]);
-                rn += bin_count[kBins - 1 - i];
-                right_area[kBins - 2 - i] = rb.area();
-                right_n[kBins - 2 - i] = rn;
+                const int j = kBins - 1 - i;
+                rb.grow(bin_box[a][j]);
+                rn += bin_count[a][j];
+                right_box[j - 1] = rb;
+                right_n[j - 1] = rn;
             }
             for (int i = 0; i < kBins - 1; ++i) {
                 if (left_n[i] == 0 || right_n[i] == 0) continue;
-                const float cost = left_area[i] * float(left_n[i]) + right_area[i] * float(right_n[i]);
-                if (cost < best.cost) best = {a, i + 1, cost, cb.lo[a], scale};
+                const float cost = left_box[i].area() * float(left_n[i]) + right_box[i].area() * float(right_n[i]);
+                if (cost < best.cost) best = {a, i + 1, cost, cb.lo[a], scale[a], left_box[i], right_box[i]};
             }
         }
         return best;
     }
 
-    void subdivide(uint32_t root) {
-        std::vector<uint32_t> todo{root};
-        while (!todo.empty()) {
-            const uint32_t ni = todo.back();
-            todo.pop_back();
-            BuildNode node = nodes[ni];
-            if (node.count <= 2) continue;
+    // Splits nodes[ni] into two children appended to `out` (true), or leaves it a leaf.
+    bool split(std::vector<BuildNode>& out, uint32_t ni) {
+        {
+            const BuildNode node = out[ni];
+            if (node.count <= 2) return false;
             const Split s = find_split(node);
             // SAH with traversal cost 1 and intersection cost 1, relative to the node's area.
             const float parent_area = node.box.area();
             const float split_cost = parent_area > 0 ? 1.0f + s.cost / parent_area : kInf;
             uint32_t mid;
+            BuildNode l, r;
             if (s.axis >= 0 && (split_cost < float(node.count) || node.count > kBvhMaxLeaf)) {
-                auto begin = order.begin() + node.left_or_first, end = begin + node.count;
-                mid = uint32_t(std::partition(begin, end,
-                                              [&](uint32_t t) {
-                                                  return std::min(kBins - 1,
-                                                                  int((centroid[t][s.axis] - s.lo) * s.scale)) < s.bin;
-                                              }) -
-                               order.begin());
+                // Partition by bin; the children's centroid boxes grow on the way (the pass
+                // touches every triangle anyway), their boxes come from the bins.
+                uint32_t i = node.left_or_first, j = node.left_or_first + node.count;
+                while (i < j) {
+                    const float* c = centroid[i].data();
+                    if (std::min(kBins - 1, int((c[s.axis] - s.lo) * s.scale)) < s.bin) {
+                        l.centroids.grow(c);
+                        ++i;
+                    } else {
+                        r.centroids.grow(c);
+                        swap_triangles(i, --j);
+                    }
+                }
+                mid = i;
+                l.box = s.left;
+                r.box = s.right;
             } else if (node.count > kBvhMaxLeaf) {
                 // No usable split (every centroid equal, e.g. identical triangles): halve by index,
                 // which still bounds the depth by log2(count).
                 mid = node.left_or_first + node.count / 2;
+                bounds(node.left_or_first, mid - node.left_or_first, l.box, l.centroids);
+                bounds(mid, node.left_or_first + node.count - mid, r.box, r.centroids);
             } else {
-                continue;  // a leaf: splitting costs more than it saves
+                return false;  // a leaf: splitting costs more than it saves
             }
             const uint32_t left_count = mid - node.left_or_first;
-            const uint32_t li = uint32_t(nodes.size());
-            BuildNode l, r;
+            const uint32_t li = uint32_t(out.size());
             l.left_or_first = node.left_or_first;
             l.count = left_count;
-            l.box = bounds(l.left_or_first, l.count);
             l.depth = node.depth + 1;
             r.left_or_first = mid;
             r.count = node.count - left_count;
-            r.box = bounds(r.left_or_first, r.count);
             r.depth = node.depth + 1;
             if (l.depth > kBvhMaxDepth)
                 fail(HVK_ERROR_UNSUPPORTED, "BVH would be deeper than the traversal stack allows (" +
                                                 std::to_string(kBvhMaxDepth) + " levels)");
-            nodes.push_back(l);
-            nodes.push_back(r);
-            nodes[ni].left_or_first = li;
-            nodes[ni].count = 0;
-            todo.push_back(li);
-            todo.push_back(li + 1);
+            out.push_back(l);
+            out.push_back(r);
+            out[ni].left_or_first = li;
+            out[ni].count = 0;
+            return true;
         }
+    }
+
+    void subdivide(std::vector<BuildNode>& out, uint32_t root) {
+        std::vector<uint32_t> todo{root};
+        while (!todo.empty()) {
+            const uint32_t ni = todo.back();
+            todo.pop_back();
+            if (split(out, ni)) {
+                todo.push_back(uint32_t(out.size()) - 2);
+                todo.push_back(uint32_t(out.size()) - 1);
+            }
+        }
+    }
+
+    // The root's two subtrees cover disjoint triangle ranges, so on two cores the right one is
+    // built on a second thread into its own node list, then appended with its indices shifted.
+    // The tree is the same as a sequential build's.
+    void build(uint32_t count) {
+        constexpr uint32_t kParallelMin = 1u << 14;  // below this a thread costs more than it saves
+        if (count < kParallelMin || std::thread::hardware_concurrency() < 2 || !split(nodes, 0)) {
+            subdivide(nodes, 0);
+            return;
+        }
+        std::vector<BuildNode> right{nodes[2]};
+        std::exception_ptr right_error;
+        std::thread worker([&] {
+            try {
+                subdivide(right, 0);
+            } catch (...) {
+                right_error = std::current_exception();
+            }
+        });
+        try {
+            subdivide(nodes, 1);
+        } catch (...) {
+            worker.join();
+            throw;
+        }
+        worker.join();
+        if (right_error) std::rethrow_exception(right_error);
+        const uint32_t shift = uint32_t(nodes.size()) - 1;  // right[k], k >= 1, lands at shift + k
+        for (BuildNode& n : right)
+            if (n.count == 0) n.left_or_first += shift;
+        nodes[2] = right[0];
+        nodes.insert(nodes.end(), right.begin() + 1, right.end());
     }
 };
 
@@ -190,25 +261,18 @@ Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t 
     b.nodes.reserve(2 * size_t(count / 2 + 1));
     BuildNode root;
     root.count = count;
-    root.box = b.bounds(0, count);
+    b.bounds(0, count, root.box, root.centroids);
     b.nodes.push_back(root);
-    if (count > 0) b.subdivide(0);
+    if (count > 0) b.build(count);
 
-    // Device layout: one BvhNode per interior build node, in depth-first order. A child reference
-    // is a node index, or kBvhLeafBit | first triangle for a leaf, whose count sits in max.w.
+    // Device layout: one BvhNode per interior build node, in build order (siblings adjacent,
+    // each subtree contiguous), numbered by a prefix count. A child reference is a node index,
+    // or kBvhLeafBit | first triangle for a leaf, whose count sits in max.w. A root that is a
+    // leaf still gets a node: traversal always starts at node 0.
     std::vector<uint32_t> device_index(b.nodes.size(), UINT32_MAX);
-    std::vector<uint32_t> stack{0};
     uint32_t next = 0;
-    while (!stack.empty()) {
-        const uint32_t n = stack.back();
-        stack.pop_back();
-        if (b.nodes[n].count > 0 && n != 0) continue;  // leaves live inside their parent's node
-        device_index[n] = next++;
-        if (b.nodes[n].count == 0) {
-            stack.push_back(b.nodes[n].left_or_first + 1);
-            stack.push_back(b.nodes[n].left_or_first);
-        }
-    }
+    for (uint32_t n = 0; n < b.nodes.size(); ++n)
+        if (b.nodes[n].count == 0 || n == 0) device_index[n] = next++;
     bvh.nodes.resize(next);
     auto child = [&](const BuildNode& c, Vec4& lo, Vec4& hi, uint32_t index) {
         float magnitude = 0;
