@@ -25,22 +25,6 @@ float box_entry(vec3 o, vec3 inv_d, vec3 lo, vec3 hi, float tmax) {
     return t_near <= t_far ? t_near : BVH_MISS;
 }
 
-// Tests the `count` triangles from `first`; returns true when an any-hit query may stop.
-bool test_leaf(vec3 o, vec3 d, uint first, uint count, bool any_hit, inout float tmax, inout uint hit_tri,
-               inout bool found, inout uint tests) {
-    float t;
-    uint i;
-    for (i = first; i < first + count; ++i) {
-        if (COUNT_TESTS) tests++;
-        if (hit_triangle(o, d, i, tmax, t)) {
-            found = true; tmax = t; hit_tri = i;
-            if (any_hit) return true;
-        }
-    }
-    if (COUNT_TESTS && i < first + count) g_truncated = true;  // see trace.glsl
-    return false;
-}
-
 bool trace_bvh(vec3 o, vec3 d, bool any_hit, inout float tmax, inout uint hit_tri, inout uint tests) {
     if (frame.dims.w == frame.counts.z) return false;  // nothing but the enclosure: no tree
     // A zero direction component would give 0 * inf = NaN in the slab test when the origin lies
@@ -58,12 +42,12 @@ bool trace_bvh(vec3 o, vec3 d, bool any_hit, inout float tmax, inout uint hit_tr
         float tr = box_entry(o, inv_d, rmin.xyz, rmax.xyz, tmax);
         bool visit_l = tl < BVH_MISS, visit_r = tr < BVH_MISS;
         if (visit_l && (lref & BVH_LEAF) != 0u) {
-            if (test_leaf(o, d, lref & ~BVH_LEAF, floatBitsToUint(lmax.w), any_hit, tmax, hit_tri, found, tests))
+            if (test_range(o, d, lref & ~BVH_LEAF, floatBitsToUint(lmax.w), any_hit, tmax, hit_tri, found, tests))
                 return true;
             visit_l = false;
         }
         if (visit_r && (rref & BVH_LEAF) != 0u) {
-            if (test_leaf(o, d, rref & ~BVH_LEAF, floatBitsToUint(rmax.w), any_hit, tmax, hit_tri, found, tests))
+            if (test_range(o, d, rref & ~BVH_LEAF, floatBitsToUint(rmax.w), any_hit, tmax, hit_tri, found, tests))
                 return true;
             visit_r = false;
         }

@@ -10,6 +10,23 @@
 // iterations, silently. The counting variant records whether a loop stopped early, so a
 // benchmark can never report a truncated (wrong) shadow as a result.
 bool g_truncated = false;
+
+// Tests the `count` triangles from `first`; returns true when an any-hit query may stop.
+bool test_range(vec3 o, vec3 d, uint first, uint count, bool any_hit, inout float tmax, inout uint hit_tri,
+                inout bool found, inout uint tests) {
+    float t;
+    uint i;
+    for (i = first; i < first + count; ++i) {
+        if (COUNT_TESTS) tests++;
+        if (hit_triangle(o, d, i, tmax, t)) {
+            found = true; tmax = t; hit_tri = i;
+            if (any_hit) return true;
+        }
+    }
+    if (COUNT_TESTS && i < first + count) g_truncated = true;
+    return false;
+}
+
 #include "bvh.glsl"
 
 // Returns true on a hit; `tmax` shrinks to the hit distance, `hit_tri` names the triangle.
@@ -23,37 +40,19 @@ bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, 
     if (ACCEL == ACCEL_BVH) {
         // The BVH holds everything but the enclosure, whose few large faces would only bloat its
         // boxes; they are tested here, when they are not skipped.
-        if (test_leaf(o, d, skipped, frame.counts.z - min(skipped, frame.counts.z), any_hit, tmax, hit_tri, found, tests))
+        if (test_range(o, d, skipped, frame.counts.z - min(skipped, frame.counts.z), any_hit, tmax, hit_tri, found, tests))
             return true;
         return trace_bvh(o, d, any_hit, tmax, hit_tri, tests) || found;
     }
-    float t;
     if (ACCEL == ACCEL_NONE) {
-        uint n = frame.dims.w;
-        uint i;
-        for (i = skipped; i < n; ++i) {
-            if (COUNT_TESTS) tests++;
-            if (hit_triangle(o, d, i, tmax, t)) {
-                found = true; tmax = t; hit_tri = i;
-                if (any_hit) return true;
-            }
-        }
-        if (COUNT_TESTS && i < n) g_truncated = true;
+        if (test_range(o, d, skipped, frame.dims.w - skipped, any_hit, tmax, hit_tri, found, tests)) return true;
     } else {
         uint n_obj = frame.counts.x;
         uint j;
         for (j = skipped > 0u ? 1u : 0u; j < n_obj; ++j) {  // the enclosure is object 0
             if (!hit_sphere(o, d, objects[j].sphere, tmax)) continue;
-            uint first = objects[j].range.x, end = first + objects[j].range.y;
-            uint i;
-            for (i = first; i < end; ++i) {
-                if (COUNT_TESTS) tests++;
-                if (hit_triangle(o, d, i, tmax, t)) {
-                    found = true; tmax = t; hit_tri = i;
-                    if (any_hit) return true;
-                }
-            }
-            if (COUNT_TESTS && i < end) g_truncated = true;
+            if (test_range(o, d, objects[j].range.x, objects[j].range.y, any_hit, tmax, hit_tri, found, tests))
+                return true;
         }
         if (COUNT_TESTS && j < n_obj) g_truncated = true;
     }
