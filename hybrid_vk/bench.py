@@ -12,12 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .cost import choose_accel
 from .native import HVK_ERROR_UNSUPPORTED, DeviceInfo, NativeError, Renderer
 from .scene import Scene, frame_config, upload
 
 # One CSV row per (resolution, step, accel), columns in this order.
 CSV_COLUMNS = [
-    "device", "driver", "width", "height", "step", "scene", "triangles", "accel", "skips", "primary", "spp", "seed",
+    "device", "driver", "width", "height", "step", "scene", "triangles", "accel", "accel_requested", "skips",
+    "primary", "spp", "seed",
     "status", "truncated_pixels",
     "frames", "warmup", "fps", "frame_ms", "frame_ms_p5", "frame_ms_p95", "raster_ms", "shadow_ms",
     "composite_ms", "gpu_ms", "shadow_rays", "mrays_per_s", "ray_triangle_tests", "gtests_per_s",
@@ -138,8 +140,10 @@ def run_sweep(
     renderer: Renderer,
     scenes: Iterable[tuple[int, Callable[[], Scene]]],
     spec: SweepSpec,
+    *,
     on_case: Callable[[str], None] | None = None,
     on_done: Callable[[], None] | None = None,
+    on_choice: Callable[[str], None] | None = None,
 ) -> list[dict[str, object]]:
     """Scenes are (step, factory) pairs, built and uploaded once each, then swept over
     resolutions x accel modes."""
@@ -149,14 +153,19 @@ def run_sweep(
         scene = make_scene()
         upload_ms = upload(renderer, scene)
         for width, height in spec.resolutions:
-            for accel in spec.accels:
+            for requested in spec.accels:
+                accel = requested
+                if requested == "auto":
+                    accel, reason = choose_accel(scene, width, height, spp=spec.spp, frames=spec.warmup + spec.frames,
+                                                 loop_cap=renderer.device.loop_iteration_cap)  # fmt: skip
+                    if on_choice:
+                        on_choice(f"auto: {scene.name} {width}x{height} -> {accel} ({reason})")
                 if on_case:
                     on_case(f"{scene.name} {width}x{height} {accel}")
                 try:
-                    rows.append(
-                        run_case(renderer, scene, step=step, width=width, height=height, accel=accel, spec=spec,
-                                 upload_ms=upload_ms, stamp=stamp)
-                    )  # fmt: skip
+                    row = run_case(renderer, scene, step=step, width=width, height=height, accel=accel, spec=spec,
+                                   upload_ms=upload_ms, stamp=stamp)  # fmt: skip
+                    rows.append({**row, "accel_requested": requested})
                 except NativeError as e:
                     if e.status != HVK_ERROR_UNSUPPORTED:
                         raise
@@ -164,7 +173,8 @@ def run_sweep(
                     # row that says so, with no figures, rather than a wrong one or none.
                     rows.append({"device": renderer.device.name, "driver": renderer.device.driver, "width": width,
                                  "height": height, "step": step, "scene": scene.name,
-                                 "triangles": scene.triangle_count, "accel": accel, "primary": spec.primary,
+                                 "triangles": scene.triangle_count, "accel": accel,
+                                 "accel_requested": requested, "primary": spec.primary,
                                  "spp": spec.spp, "seed": spec.seed, "status": f"refused: {e}", **stamp})  # fmt: skip
                 if on_done:
                     on_done()

@@ -19,6 +19,7 @@ import numpy.typing as npt
 
 from . import __version__
 from .bench import SweepSpec, run_sweep, utc_now
+from .cost import choose_accel
 from .native import (
     ACCEL_MODES,
     HVK_ERROR_INVALID_ARGUMENT,
@@ -140,8 +141,9 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="sweep resolutions, steps and modes; write CSV + plot")
     b.add_argument("--res", type=resolutions, default=[(640, 480)], help="WxH list (320x240,640x480) or 'thesis'")
     b.add_argument("--steps", type=int_in(1, MAX_STEP, "--steps"), default=5, help="run steps 1..N (default 5)")
-    b.add_argument("--accel", type=choices(list(ACCEL_MODES), "--accel"), default=["none", "spheres"],
-                   help="modes, comma-separated (default none,spheres)")  # fmt: skip
+    b.add_argument("--accel", type=choices([*ACCEL_MODES, "auto"], "--accel"), default=["none", "spheres"],
+                   help="modes, comma-separated (default none,spheres); auto: chosen per scene by a "
+                   "measured cost model")  # fmt: skip
     b.add_argument("--frames", type=int_in(1, 100000, "--frames"), default=20, help="timed frames (default 20)")
     b.add_argument("--warmup", type=int_in(0, 100000, "--warmup"), default=3, help="untimed frames first (default 3)")
     b.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
@@ -151,7 +153,8 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="render one frame and write the image, shadow factor, G-buffer")
     r.add_argument("--res", type=resolution, default=(640, 480), help="WxH (default 640x480)")
     r.add_argument("--step", type=int_in(1, MAX_STEP, "--step"), default=1, help="thesis scene step (default 1)")
-    r.add_argument("--accel", choices=list(ACCEL_MODES), default="spheres")
+    r.add_argument("--accel", choices=[*ACCEL_MODES, "auto"], default="auto",
+                   help="mode (default auto: chosen by the cost model)")  # fmt: skip
     r.add_argument("--out", type=Path, help="frame PNG")
     r.add_argument("--shadow-out", type=Path, help="shadow factor, float32 HxW .npy")
     r.add_argument("--gbuffer-out", type=Path, help="G-buffer .npz: position, normal (HxWx3), hit (HxW)")
@@ -210,7 +213,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         _check_resolutions(r, spec.resolutions)
         progress = Progress(len(scenes) * len(spec.resolutions) * len(spec.accels))
         try:
-            rows = run_sweep(r, scenes, spec, on_case=progress.step, on_done=progress.advance)
+            rows = run_sweep(r, scenes, spec, on_case=progress.step, on_done=progress.advance,
+                             on_choice=lambda line: _note(progress, line))  # fmt: skip
         finally:
             progress.close()
         _validation_clean(r)
@@ -244,6 +248,11 @@ def cmd_render(args: argparse.Namespace) -> int:
     width, height = args.res
     with _open_renderer(args.device) as r:
         _check_resolutions(r, [args.res])
+        if args.accel == "auto":
+            args.accel, reason = choose_accel(
+                scene, width, height, spp=args.spp, frames=1, loop_cap=r.device.loop_iteration_cap
+            )
+            print(f"hybridvk: auto: {scene.name} {width}x{height} -> {args.accel} ({reason})", file=sys.stderr)
         upload(r, scene)
         r.configure(frame_config(scene, width, height, spp=args.spp, accel=args.accel, primary=args.primary,
                                  seed=args.seed, skips=args.skips))  # fmt: skip
@@ -302,6 +311,11 @@ def cmd_info(args: argparse.Namespace) -> int:
     print(f"subgroup size: {d.subgroup_size}")
     print(f"timestamps: {d.timestamp_valid_bits} valid bits, period {d.timestamp_period_ns} ns")
     return 0
+
+
+def _note(progress: Progress, line: str) -> None:
+    progress.close()  # the bar's line would run into the note
+    print(f"hybridvk: {line}", file=sys.stderr)
 
 
 def _validation_clean(r: Renderer) -> None:

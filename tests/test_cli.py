@@ -212,3 +212,14 @@ def test_bench_marks_a_refused_configuration(tmp_path: Path) -> None:
     warnings = [ln for ln in p.stderr.splitlines() if ln.startswith("hybridvk: warning:")]
     assert len(warnings) == 1 and "step 8 none: refused" in warnings[0]
     assert "Traceback" not in p.stderr
+
+
+def test_bench_auto_records_its_choice(tmp_path: Path) -> None:
+    p = hybridvk(["bench", "--res", "32x24", "--steps", "2", "--accel", "auto", "--frames", "1", "--warmup", "0",
+                  "--out", str(tmp_path)], tmp_path)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    (path,) = tmp_path.glob("bench-*.csv")
+    with open(path) as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(r["accel_requested"], r["accel"]) for r in rows] == [("auto", "bvh")] * 2
+    assert sum("hybridvk: auto: thesis-step" in ln and "-> bvh" in ln for ln in p.stderr.splitlines()) == 2
