@@ -22,6 +22,15 @@ def hybridvk(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(command, cwd=cwd, env=env, capture_output=True, check=False, text=True, timeout=300)
 
 
+def bench(tmp_path: Path, args: list[str]) -> tuple[subprocess.CompletedProcess[str], list[dict[str, str]]]:
+    """Runs `hybridvk bench ARGS --out tmp_path`, which must succeed; returns it and its CSV's rows."""
+    p = hybridvk(["bench", *args, "--out", str(tmp_path)], tmp_path)
+    assert p.returncode == 0, p.stderr
+    (path,) = tmp_path.glob("bench-*Z.csv")  # not the -thesis.csv beside it
+    with open(path) as fh:
+        return p, list(csv.DictReader(fh))
+
+
 def assert_usage_error(p: subprocess.CompletedProcess[str], needle: str) -> None:
     assert p.returncode == 2, (p.returncode, p.stderr)
     lines = p.stderr.strip().splitlines()
@@ -127,9 +136,8 @@ def test_bench_writes_csv_plot_and_table(tmp_path: Path) -> None:
 
 
 def test_bench_compare_thesis(tmp_path: Path) -> None:
-    p = hybridvk(["bench", "--res", "320x240", "--steps", "1", "--accel", "spheres", "--frames", "1", "--warmup",
-                  "0", "--compare-thesis", "--out", str(tmp_path)], tmp_path)  # fmt: skip
-    assert p.returncode == 0, p.stderr
+    p, _ = bench(tmp_path, ["--res", "320x240", "--steps", "1", "--accel", "spheres", "--frames", "1", "--warmup", "0",
+                            "--compare-thesis"])  # fmt: skip
     assert "422.2" in p.stdout  # the thesis's 320x240 / 24 triangles / spheres figure
     (comparison,) = tmp_path.glob("bench-*-thesis.csv")
     with open(comparison) as fh:
@@ -184,12 +192,7 @@ def test_help_everywhere(tmp_path: Path) -> None:
 
 
 def test_bench_bvh_records_build_and_skips(tmp_path: Path) -> None:
-    p = hybridvk(["bench", "--res", "32x24", "--steps", "3", "--accel", "spheres,bvh", "--frames", "2", "--warmup", "1",
-                  "--out", str(tmp_path)], tmp_path)  # fmt: skip
-    assert p.returncode == 0, p.stderr
-    (path,) = tmp_path.glob("bench-*.csv")
-    with open(path) as fh:
-        rows = list(csv.DictReader(fh))
+    _, rows = bench(tmp_path, ["--res", "32x24", "--steps", "3", "--accel", "spheres,bvh", "--frames", "2"])
     bvh = [r for r in rows if r["accel"] == "bvh"]
     spheres = {r["step"]: r for r in rows if r["accel"] == "spheres"}
     assert len(bvh) == 3
@@ -201,12 +204,8 @@ def test_bench_bvh_records_build_and_skips(tmp_path: Path) -> None:
 
 def test_bench_marks_a_refused_configuration(tmp_path: Path) -> None:
     # On lavapipe, brute force at step 8 (52 500 triangles x 3 spp) passes the loop cap: refused.
-    p = hybridvk(["bench", "--res", "16x12", "--steps", "8", "--accel", "none", "--frames", "1", "--warmup", "0",
-                  "--out", str(tmp_path)], tmp_path)  # fmt: skip
-    assert p.returncode == 0, p.stderr
-    (path,) = tmp_path.glob("bench-*.csv")
-    with open(path) as fh:
-        rows = {r["step"]: r for r in csv.DictReader(fh)}
+    p, table = bench(tmp_path, ["--res", "16x12", "--steps", "8", "--accel", "none", "--frames", "1", "--warmup", "0"])
+    rows = {r["step"]: r for r in table}
     assert all(rows[str(k)]["status"] == "ok" for k in range(1, 8))
     assert rows["8"]["status"].startswith("refused: ") and "65535" in rows["8"]["status"] and rows["8"]["fps"] == ""
     warnings = [ln for ln in p.stderr.splitlines() if ln.startswith("hybridvk: warning:")]
@@ -215,11 +214,6 @@ def test_bench_marks_a_refused_configuration(tmp_path: Path) -> None:
 
 
 def test_bench_auto_records_its_choice(tmp_path: Path) -> None:
-    p = hybridvk(["bench", "--res", "32x24", "--steps", "2", "--accel", "auto", "--frames", "1", "--warmup", "0",
-                  "--out", str(tmp_path)], tmp_path)  # fmt: skip
-    assert p.returncode == 0, p.stderr
-    (path,) = tmp_path.glob("bench-*.csv")
-    with open(path) as fh:
-        rows = list(csv.DictReader(fh))
+    p, rows = bench(tmp_path, ["--res", "32x24", "--steps", "2", "--accel", "auto", "--frames", "1", "--warmup", "0"])
     assert [(r["accel_requested"], r["accel"]) for r in rows] == [("auto", "bvh")] * 2
     assert sum("hybridvk: auto: thesis-step" in ln and "-> bvh" in ln for ln in p.stderr.splitlines()) == 2
