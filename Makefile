@@ -39,8 +39,8 @@ lint: setup
 	clang-format --dry-run -Werror native/*.cpp native/*.hpp native/include/*.h
 
 format: setup
-	$(VENV)/bin/ruff format hybrid_vk tests
-	$(VENV)/bin/ruff check --fix hybrid_vk tests
+	$(VENV)/bin/ruff format hybrid_vk tests scripts
+	$(VENV)/bin/ruff check --fix hybrid_vk tests scripts
 	clang-format -i native/*.cpp native/*.hpp native/include/*.h
 
 clean:

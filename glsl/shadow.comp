@@ -23,6 +23,7 @@ void main() {
     vec4 pos = imageLoad(g_position, ip);
     uint tests = 0u;
     float blocked = 0.0;
+    bool horizon = false;  // answered by the horizon skip, without rays
     vec3 n = imageLoad(g_normal, ip).xyz;
     if (pos.w == 0.0) {
         // no surface, no rays: factor 0
@@ -31,6 +32,7 @@ void main() {
         // leaves through the surface itself, so every ray is blocked (for closed geometry, which
         // the bit-identity test checks) and the direct light is zero anyway.
         blocked = 1.0;
+        horizon = true;
     } else {
         vec3 o = pos.xyz + frame.ray.x * n;
         uint s;
@@ -45,6 +47,9 @@ void main() {
         blocked /= float(SPP);
     }
     imageStore(shadow_factor, ip, vec4(blocked));
-    // Counting variant: the top bit flags a pixel whose loops were cut short (see trace.glsl).
-    if (COUNT_TESTS) test_count[px.y * frame.dims.x + px.x] = min(tests, 0x7fffffffu) | (g_truncated ? 0x80000000u : 0u);
+    // Counting variant: bit 31 flags a pixel whose loops were cut short (see trace.glsl), bit 30
+    // one the horizon skip answered without rays; the low 30 bits count triangle tests.
+    if (COUNT_TESTS)
+        test_count[px.y * frame.dims.x + px.x] =
+            min(tests, 0x3fffffffu) | (g_truncated ? 0x80000000u : 0u) | (horizon ? 0x40000000u : 0u);
 }

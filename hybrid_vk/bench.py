@@ -22,7 +22,7 @@ CSV_COLUMNS = [
     "primary", "spp", "seed",
     "status", "truncated_pixels",
     "frames", "warmup", "fps", "frame_ms", "frame_ms_p5", "frame_ms_p95", "raster_ms", "shadow_ms",
-    "composite_ms", "gpu_ms", "shadow_rays", "mrays_per_s", "ray_triangle_tests", "gtests_per_s",
+    "composite_ms", "gpu_ms", "shadow_rays", "rays_cast", "mrays_per_s", "ray_triangle_tests", "gtests_per_s",
     "pipeline_ms", "first_frame_ms", "upload_ms", "bvh_build_ms", "bvh_nodes", "bvh_depth", "device_peak_mib",
     "commit", "date",
 ]  # fmt: skip
@@ -122,6 +122,7 @@ def run_case(
         "composite_ms": float(np.median(t.composite_ms)),
         "gpu_ms": float(np.median(t.gpu_ms)),
         "shadow_rays": rays,
+        "rays_cast": counts.rays_cast,
         "mrays_per_s": rays / (shadow_ms * 1e3) if shadow_ms > 0 else float("nan"),
         "ray_triangle_tests": tests,
         "gtests_per_s": tests / (shadow_ms * 1e6) if shadow_ms > 0 else float("nan"),

@@ -179,7 +179,10 @@ def _device_selector(arg: str | None) -> str | None:
 
 
 def _open_renderer(selector: str | None) -> Renderer:
-    validation = int(os.environ.get("HYBRIDVK_VALIDATION", "0") or 0)
+    text = os.environ.get("HYBRIDVK_VALIDATION", "0") or "0"
+    if text not in ("0", "1", "2"):
+        raise UsageError(f"bad HYBRIDVK_VALIDATION {text!r}: expected 0, 1 or 2")
+    validation = int(text)
     return Renderer(device=resolve_device(_device_selector(selector)), validation=validation)
 
 
@@ -205,8 +208,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     spec = SweepSpec(resolutions=args.res, accels=args.accel, primary=args.primary, spp=args.spp,
                      frames=args.frames, warmup=args.warmup, seed=args.seed, skips=args.skips)  # fmt: skip
     if args.mesh is not None:
-        mesh_scene(args.mesh)  # fail on a bad mesh before any device work
-        scenes = [(0, _scene_factory(args.mesh, 0, args.seed))]
+        mesh = mesh_scene(args.mesh)  # fails on a bad mesh before any device work
+        scenes = [(0, lambda: mesh)]
     else:
         scenes = [(k, _scene_factory(None, k, args.seed)) for k in range(1, args.steps + 1)]
     with _open_renderer(args.device) as r:
@@ -343,10 +346,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(_attach_dash_values(sys.argv[1:] if argv is None else argv))
         return VERBS[args.verb](args)
-    except UsageError as e:
-        print(f"hybridvk: error: {e}", file=sys.stderr)
-        return 2
-    except SceneError as e:
+    except (UsageError, SceneError) as e:
         print(f"hybridvk: error: {e}", file=sys.stderr)
         return 2
     except NativeError as e:

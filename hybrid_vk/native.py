@@ -210,10 +210,10 @@ def _load() -> ctypes.CDLL:
         "hvk_validation_messages": ([vp, ctypes.c_char_p, ctypes.c_size_t], c_u32),
         "hvk_set_scene": ([vp, _F32P, _F32P, _F32P, c_u32, _F32P, _U32P, c_u32, c_u32, _F64P], c_int),
         "hvk_scene_stats_get": ([vp, ctypes.POINTER(_SceneStats)], c_int),
-        "hvk_bvh_build": ([_F32P, c_u32, _F32P, _U32P, ctypes.POINTER(_BvhInfo)], c_int),
+        "hvk_bvh_build": ([_F32P, c_u32, _F32P, c_u32, _U32P, ctypes.POINTER(_BvhInfo)], c_int),
         "hvk_configure": ([vp, ctypes.POINTER(_Config), _F64P], c_int),
         "hvk_render": ([vp, c_u32, ctypes.POINTER(_FrameTiming)], c_int),
-        "hvk_count_tests": ([vp, _U64P, _U64P, _U64P], c_int),
+        "hvk_count_tests": ([vp, _U64P, _U64P, _U64P, _U64P], c_int),
         "hvk_read_shadow": ([vp, _F32P], c_int),
         "hvk_read_gbuffer": ([vp, _F32P, _F32P], c_int),
         "hvk_read_final": ([vp, ctypes.POINTER(ctypes.c_uint8)], c_int),
@@ -286,7 +286,8 @@ def resolve_device(selector: str | None) -> int:
 @dataclass(frozen=True)
 class TestCounts:
     triangle_tests: int
-    shadow_rays: int
+    shadow_rays: int  # pixel samples with a surface: the "effective" rays of a rays/s figure
+    rays_cast: int  # of those, the ones no skip answered
     truncated_pixels: int  # pixels whose loops the driver cut short: their shadow factor is wrong
 
 
@@ -322,13 +323,13 @@ def build_bvh(triangles: npt.NDArray[np.float32]) -> BvhArrays:
     lib = _load()
     tris = np.ascontiguousarray(triangles, dtype=np.float32).reshape(-1, 9)
     info = _BvhInfo()
-    _check(lib.hvk_bvh_build(_ptr(tris, ctypes.c_float), len(tris), None, None, ctypes.byref(info)))
+    _check(lib.hvk_bvh_build(_ptr(tris, ctypes.c_float), len(tris), None, 0, None, ctypes.byref(info)))
     nodes = np.empty((info.node_count, 4, 4), dtype=np.float32)
     order = np.empty(len(tris), dtype=np.uint32)
     _check(
         lib.hvk_bvh_build(
-            _ptr(tris, ctypes.c_float), len(tris), _ptr(nodes, ctypes.c_float), _ptr(order, ctypes.c_uint32),
-            ctypes.byref(info),
+            _ptr(tris, ctypes.c_float), len(tris), _ptr(nodes, ctypes.c_float), len(nodes),
+            _ptr(order, ctypes.c_uint32), ctypes.byref(info),
         )
     )  # fmt: skip
     return BvhArrays(nodes, nodes.view(np.uint32), order, info.depth, info.max_depth, info.leaf_count, info.build_ms)
@@ -349,11 +350,12 @@ class Renderer:
     """One Vulkan device with a scene and a frame configuration. Use as a context manager."""
 
     def __init__(self, device: int = -1, validation: int = 0) -> None:
+        self._handle: ctypes.c_void_p | None = None  # set first: __del__ runs even if creation fails
         lib = _load()
+        self._lib = lib
         handle = ctypes.c_void_p()
         _check(lib.hvk_create(device, validation, ctypes.byref(handle)))
-        self._lib = lib
-        self._handle: ctypes.c_void_p | None = handle
+        self._handle = handle
         info = _DeviceInfo()
         _check(lib.hvk_device_info_get(handle, ctypes.byref(info)))
         self.device = _describe(device, info)
@@ -466,9 +468,9 @@ class Renderer:
 
     def count_tests(self) -> TestCounts:
         """One shadow pass counted exactly on the device (an extra, untimed pass)."""
-        tests, rays, truncated = ctypes.c_uint64(0), ctypes.c_uint64(0), ctypes.c_uint64(0)
-        _check(self._lib.hvk_count_tests(self._h, ctypes.byref(tests), ctypes.byref(rays), ctypes.byref(truncated)))
-        return TestCounts(int(tests.value), int(rays.value), int(truncated.value))
+        out = [ctypes.c_uint64(0) for _ in range(4)]
+        _check(self._lib.hvk_count_tests(self._h, *(ctypes.byref(v) for v in out)))
+        return TestCounts(*(int(v.value) for v in out))
 
     def read_shadow(self) -> npt.NDArray[np.float32]:
         cfg = self.config

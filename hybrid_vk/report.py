@@ -31,11 +31,6 @@ def write_csv(rows: Sequence[Row], path: Path, columns: Sequence[str] = CSV_COLU
     atomic_write(path, write)
 
 
-def read_csv(path: Path) -> list[Row]:
-    with open(path, newline="") as fh:
-        return [dict(r) for r in csv.DictReader(fh)]
-
-
 def format_table(headers: Sequence[str], body: Sequence[Sequence[object]]) -> str:
     def fmt(v: object) -> str:
         if not isinstance(v, float):

@@ -90,6 +90,8 @@ class Scene:
     # The first so many triangles (object 0) are the room: a convex enclosure around camera and
     # light, which shadow rays may skip (the native side checks convexity and containment).
     enclosure_triangles: int = 0
+    # Every mesh in the scene closed (watertight)? Only then is the horizon skip exact.
+    closed: bool = False
 
     @property
     def triangle_count(self) -> int:
@@ -202,6 +204,7 @@ def thesis_scene(step: int, seed: int = 1) -> Scene:
         camera=Camera(CAMERA_EYE, CAMERA_TARGET, CAMERA_UP, CAMERA_FOV_Y_DEG),
         light=Light(LIGHT_CENTER, LIGHT_RADIUS),
         enclosure_triangles=12,
+        closed=True,  # closed boxes in a closed room
     )
 
 
@@ -249,6 +252,8 @@ def mesh_scene(path: str | os.PathLike[str]) -> Scene:
 
 def place_mesh(v: npt.NDArray[np.float64], f: npt.NDArray[np.int64], name: str = "mesh") -> Scene:
     """Scales and centres a mesh into the box region and cuts it into objects for the sphere cull."""
+    import trimesh  # only mesh scenes need it
+
     lo, hi = v.min(axis=0), v.max(axis=0)
     span = float((hi - lo).max())
     region = REGION_MAX - REGION_MIN
@@ -274,11 +279,17 @@ def place_mesh(v: npt.NDArray[np.float64], f: npt.NDArray[np.int64], name: str =
         camera=Camera(CAMERA_EYE, CAMERA_TARGET, CAMERA_UP, CAMERA_FOV_Y_DEG),
         light=Light(LIGHT_CENTER, LIGHT_RADIUS),
         enclosure_triangles=12,
+        closed=bool(trimesh.Trimesh(vertices=v, faces=f, process=False).is_watertight),
     )
 
 
 # Skips on by default per mode: none and spheres are the thesis's baselines and run as it did.
 DEFAULT_SKIPS: dict[str, tuple[str, ...]] = {"none": (), "spheres": (), "bvh": ("enclosure", "horizon")}
+
+
+def default_skips(scene: Scene, accel: str) -> tuple[str, ...]:
+    """The mode's default skips, less `horizon` for an open mesh, where it would not be exact."""
+    return tuple(s for s in DEFAULT_SKIPS.get(accel, ()) if s != "horizon" or scene.closed)
 
 
 def upload(renderer: Renderer, scene: Scene) -> float:
@@ -321,7 +332,7 @@ def frame_config(
         light_center=scene.light.center,
         light_radius=scene.light.radius,
         shadow_offset=shadow_offset(scene),
-        skips=DEFAULT_SKIPS.get(accel, ()) if skips is None else skips,
+        skips=default_skips(scene, accel) if skips is None else skips,
     )
 
 
@@ -337,6 +348,9 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
     os.close(fd)
     try:
         write(Path(tmp))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; results are ordinary files
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

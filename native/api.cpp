@@ -111,23 +111,19 @@ int hvk_scene_stats_get(hvk_context* ctx, hvk_scene_stats* out) {
     });
 }
 
-int hvk_bvh_build(const float* positions, uint32_t count, float* nodes, uint32_t* order, hvk_bvh_info* info) {
+int hvk_bvh_build(const float* positions, uint32_t count, float* nodes, uint32_t node_capacity, uint32_t* order,
+                  hvk_bvh_info* info) {
     return guarded([&] {
         need(positions, "positions");
         need(info, "info");
-        std::vector<hvk::ShadowTriangle> tris(count);
-        for (uint32_t i = 0; i < count; ++i) {
-            const float* p = positions + size_t(i) * 9;
-            for (int k = 0; k < 9; ++k)
-                if (!std::isfinite(p[k]))
-                    hvk::fail(HVK_ERROR_INVALID_ARGUMENT, "triangle " + std::to_string(i) + " has a non-finite vertex");
-            tris[i] = {{p[0], p[1], p[2], 0},
-                       {p[3] - p[0], p[4] - p[1], p[5] - p[2], 0},
-                       {p[6] - p[0], p[7] - p[1], p[8] - p[2], 0}};
-        }
-        const hvk::Bvh bvh = hvk::build_bvh(tris, 0, count);
+        const hvk::Bvh bvh = hvk::build_bvh(hvk::shadow_triangles(positions, count), 0, count);
         *info = {uint32_t(bvh.nodes.size()), bvh.stats.leaves, bvh.stats.depth, hvk::kBvhMaxDepth, bvh.stats.build_ms};
-        if (nodes != nullptr) std::memcpy(nodes, bvh.nodes.data(), bvh.nodes.size() * sizeof(hvk::BvhNode));
+        if (nodes != nullptr) {
+            if (node_capacity < bvh.nodes.size())
+                hvk::fail(HVK_ERROR_INVALID_ARGUMENT, "node capacity " + std::to_string(node_capacity) + " < " +
+                                                          std::to_string(bvh.nodes.size()) + " nodes");
+            std::memcpy(nodes, bvh.nodes.data(), bvh.nodes.size() * sizeof(hvk::BvhNode));
+        }
         if (order != nullptr) std::memcpy(order, bvh.order.data(), bvh.order.size() * sizeof(uint32_t));
     });
 }
@@ -148,13 +144,15 @@ int hvk_render(hvk_context* ctx, uint32_t frames, hvk_frame_timing* timings) {
     });
 }
 
-int hvk_count_tests(hvk_context* ctx, uint64_t* triangle_tests, uint64_t* shadow_rays, uint64_t* truncated_pixels) {
+int hvk_count_tests(hvk_context* ctx, uint64_t* triangle_tests, uint64_t* shadow_rays, uint64_t* rays_cast,
+                    uint64_t* truncated_pixels) {
     return guarded([&] {
         need(ctx, "context");
         need(triangle_tests, "triangle_tests");
         need(shadow_rays, "shadow_rays");
+        need(rays_cast, "rays_cast");
         need(truncated_pixels, "truncated_pixels");
-        ctx->renderer.count_tests(triangle_tests, shadow_rays, truncated_pixels);
+        ctx->renderer.count_tests(triangle_tests, shadow_rays, rays_cast, truncated_pixels);
     });
 }
 

@@ -48,12 +48,10 @@ class Context {
     Context& operator=(const Context&) = delete;
 
     const Instance& instance() const { return instance_; }
-    VkPhysicalDevice physical() const { return physical_; }
     VkDevice device() const { return device_; }
     VkQueue queue() const { return queue_; }
     VkCommandPool command_pool() const { return pool_; }
     const hvk_device_info& info() const { return info_; }
-    const VkPhysicalDeviceMemoryProperties& memory() const { return memory_; }
 
     uint32_t memory_type(uint32_t type_bits, VkMemoryPropertyFlags wanted) const;
     // Device memory accounting (every allocation goes through buffers.cpp).

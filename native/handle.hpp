@@ -51,6 +51,5 @@ using UniqueRenderPass = Handle<VkRenderPass, vkDestroyRenderPass>;
 using UniqueFramebuffer = Handle<VkFramebuffer, vkDestroyFramebuffer>;
 using UniqueQueryPool = Handle<VkQueryPool, vkDestroyQueryPool>;
 using UniqueFence = Handle<VkFence, vkDestroyFence>;
-using UniqueCommandPool = Handle<VkCommandPool, vkDestroyCommandPool>;
 
 }  // namespace hvk

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -175,6 +176,19 @@ void find_enclosure_planes(const std::vector<ShadowTriangle>& tris, uint32_t cou
         scene.enclosure_planes.push_back({n.x, n.y, n.z, d});
     }
     scene.enclosure_convex = true;
+    // A surface point nearer a wall than the shadow offset could be pushed through it, and then
+    // skipping that wall would change the answer: configure() compares the offset with this.
+    scene.interior_clearance = std::numeric_limits<double>::infinity();
+    for (size_t i = count; i < tris.size(); ++i) {
+        const ShadowTriangle& t = tris[i];
+        const Vec3d v[3] = {{t.v0.x, t.v0.y, t.v0.z},
+                            {double(t.v0.x) + t.e1.x, double(t.v0.y) + t.e1.y, double(t.v0.z) + t.e1.z},
+                            {double(t.v0.x) + t.e2.x, double(t.v0.y) + t.e2.y, double(t.v0.z) + t.e2.z}};
+        for (const auto& pl : scene.enclosure_planes)
+            for (const Vec3d& p : v)
+                scene.interior_clearance =
+                    std::min(scene.interior_clearance, pl[0] * p.x + pl[1] * p.y + pl[2] * p.z - pl[3]);
+    }
 }
 
 void memory_barrier(VkCommandBuffer cmd, VkPipelineStageFlags src_stage, VkAccessFlags src_access,
@@ -211,6 +225,21 @@ struct FrameResources {
         if (cmd != VK_NULL_HANDLE) vkFreeCommandBuffers(device, pool, 1, &cmd);
     }
 };
+
+std::vector<ShadowTriangle> shadow_triangles(const float* positions, uint32_t count) {
+    std::vector<ShadowTriangle> out(count);
+    for (uint32_t i = 0; i < count; ++i) {
+        const float* p = positions + size_t(i) * 9;
+        for (int k = 0; k < 9; ++k)
+            if (!std::isfinite(p[k]))
+                fail(HVK_ERROR_INVALID_ARGUMENT,
+                     "triangle " + std::to_string(i) + " has a non-finite vertex coordinate");
+        out[i] = {{p[0], p[1], p[2], 0.0f},
+                  {p[3] - p[0], p[4] - p[1], p[5] - p[2], 0.0f},
+                  {p[6] - p[0], p[7] - p[1], p[8] - p[2], 0.0f}};
+    }
+    return out;
+}
 
 namespace {
 std::vector<Specialization> shadow_constants(const FrameResources& f, bool count_tests) {
@@ -263,26 +292,18 @@ double Renderer::set_scene(const float* positions, const float* normals, const f
                                         " bytes, above the device's maxStorageBufferRange " +
                                         std::to_string(ctx_.info().max_storage_buffer_range));
 
+    std::vector<ShadowTriangle> triangles = shadow_triangles(positions, triangle_count);
     std::vector<RasterVertex> vertices(size_t(triangle_count) * 3);
-    std::vector<ShadowTriangle> triangles(triangle_count);
     std::vector<TriShading> shading(triangle_count);
     float max_abs = 0.0f;
     for (uint32_t i = 0; i < triangle_count; ++i) {
         const float* p = positions + size_t(i) * 9;
-        for (int k = 0; k < 9; ++k) {
-            if (!std::isfinite(p[k]))
-                fail(HVK_ERROR_INVALID_ARGUMENT,
-                     "triangle " + std::to_string(i) + " has a non-finite vertex coordinate");
-            max_abs = std::max(max_abs, std::fabs(p[k]));
-        }
+        for (int k = 0; k < 9; ++k) max_abs = std::max(max_abs, std::fabs(p[k]));
         const float* n = normals + size_t(i) * 3;
         const float* a = albedo + size_t(i) * 3;
         for (int c = 0; c < 3; ++c)
             vertices[size_t(i) * 3 + c] = {
                 {p[3 * c], p[3 * c + 1], p[3 * c + 2], 1.0f}, {n[0], n[1], n[2], 0.0f}, {a[0], a[1], a[2], 1.0f}};
-        triangles[i] = {{p[0], p[1], p[2], 0.0f},
-                        {p[3] - p[0], p[4] - p[1], p[5] - p[2], 0.0f},
-                        {p[6] - p[0], p[7] - p[1], p[8] - p[2], 0.0f}};
         shading[i] = {{n[0], n[1], n[2], 0.0f}, {a[0], a[1], a[2], 1.0f}};
     }
     std::vector<Object> objects(object_count);
@@ -318,9 +339,11 @@ double Renderer::set_scene(const float* positions, const float* normals, const f
 
 // The enclosure skip is exact only when both ends of every shadow segment are strictly inside
 // the convex enclosure: the camera inside (so every visible point is inside or on it, and the
-// normal offset moves it inside), the offset positive, and the whole light ball inside.
+// normal offset moves it inside), the offset positive, every other surface farther than twice
+// the offset from every wall (so no offset point leaves), and the whole light ball inside.
 bool Renderer::enclosure_skip_exact(const hvk_config& cfg) const {
     if (!(cfg.skips & HVK_SKIP_ENCLOSURE) || !scene_->enclosure_convex || !(cfg.shadow_offset > 0.0f)) return false;
+    if (!(scene_->interior_clearance > 2.0 * double(cfg.shadow_offset))) return false;
     for (const auto& pl : scene_->enclosure_planes) {
         const double eye = pl[0] * cfg.eye[0] + pl[1] * cfg.eye[1] + pl[2] * cfg.eye[2] - pl[3];
         const double light =
@@ -347,7 +370,8 @@ void Renderer::ensure_bvh() {
     buffers->nodes =
         make_uploaded_buffer(ctx_, bvh.nodes.data(), bvh.nodes.size() * sizeof(BvhNode),
                              VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
-    buffers->node_texels = make_texel_view(ctx_, buffers->nodes);
+    if (uint64_t(bvh.nodes.size()) * 4 <= ctx_.info().max_texel_buffer_elements)  // else storage fetch only
+        buffers->node_texels = make_texel_view(ctx_, buffers->nodes);
     buffers->triangles = make_uploaded_buffer(ctx_, ordered.data(), ordered.size() * sizeof(ShadowTriangle),
                                               VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     buffers->ids =
@@ -386,10 +410,9 @@ double Renderer::configure(const hvk_config& cfg) {
     const uint64_t pixels = uint64_t(cfg.width) * cfg.height;
     const uint64_t image_bytes = pixels * (kGBufferTargets * 16 + 4 + 4 + 4 + 4);
     if (ctx_.info().device_local_heap_bytes != 0 && image_bytes > ctx_.info().device_local_heap_bytes)
-        fail(HVK_ERROR_OUT_OF_MEMORY, "resolution " + std::to_string(cfg.width) + "x" + std::to_string(cfg.height) +
-                                          " needs " + std::to_string(image_bytes >> 20) + " MiB of images, above the " +
-                                          std::to_string(ctx_.info().device_local_heap_bytes >> 20) +
-                                          " MiB device heap");
+        fail(HVK_ERROR_UNSUPPORTED, "resolution " + std::to_string(cfg.width) + "x" + std::to_string(cfg.height) +
+                                        " needs " + std::to_string(image_bytes >> 20) + " MiB of images, above the " +
+                                        std::to_string(ctx_.info().device_local_heap_bytes >> 20) + " MiB device heap");
 
     frame_.reset();
     if (cfg.accel == HVK_ACCEL_BVH) {
@@ -472,7 +495,8 @@ double Renderer::configure(const hvk_config& cfg) {
             default: return f->final_image;
         }
     };
-    const VkBufferView texel_view = bvh ? scene_->bvh->node_texels.get() : empty_texel_view_.get();
+    const VkBufferView texel_view =
+        bvh && scene_->bvh->node_texels != VK_NULL_HANDLE ? scene_->bvh->node_texels.get() : empty_texel_view_.get();
     for (uint32_t b = 0; b < kBindingCount; ++b) {
         writes[b] = {VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
         writes[b].dstSet = f->set;
@@ -632,7 +656,8 @@ const FrameResources& Renderer::rendered_frame() const {
     return *frame_;
 }
 
-void Renderer::count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays, uint64_t* truncated_pixels) {
+void Renderer::count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays, uint64_t* rays_cast,
+                           uint64_t* truncated_pixels) {
     rendered_frame();
     FrameResources& f = *frame_;
     if (!f.shadow_count_pipeline)
@@ -652,15 +677,17 @@ void Renderer::count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays, uint
     read_buffer(ctx_, f.test_counts, counts.data());
     std::vector<float> position(pixels * 4);
     read_image(ctx_, f.position, position.data());
-    uint64_t tests = 0, surfaces = 0, truncated = 0;
-    for (size_t i = 0; i < pixels; ++i) {
-        tests += counts[i] & 0x7fffffffu;
-        truncated += counts[i] >> 31;  // shadow.comp: top bit = a loop was cut short
+    uint64_t tests = 0, surfaces = 0, horizon = 0, truncated = 0;
+    for (size_t i = 0; i < pixels; ++i) {  // the bits as shadow.comp packs them
+        tests += counts[i] & 0x3fffffffu;
+        horizon += (counts[i] >> 30) & 1u;
+        truncated += counts[i] >> 31;
         surfaces += position[4 * i + 3] != 0.0f;
     }
     *triangle_tests = tests;
     *truncated_pixels = truncated;
-    *shadow_rays = surfaces * f.cfg.spp;
+    *shadow_rays = surfaces * f.cfg.spp;  // pixel samples with a surface (effective rays)
+    *rays_cast = (surfaces - horizon) * f.cfg.spp;
 }
 
 void Renderer::read_shadow(float* out) const { read_image(ctx_, rendered_frame().shadow, out); }

@@ -28,6 +28,7 @@ struct SceneBuffers {
     // oriented inward (n.x - d >= 0 inside), in float64.
     uint32_t enclosure_triangles = 0;
     bool enclosure_convex = false;
+    double interior_clearance = 0;  // least distance of any other vertex to an enclosure plane
     std::vector<std::array<double, 4>> enclosure_planes;
 
     // Built at the first --accel bvh configuration and kept for the scene's lifetime.
@@ -39,6 +40,10 @@ struct SceneBuffers {
     };
     std::unique_ptr<BvhBuffers> bvh;
 };
+
+// Positions (count, 3 corners, xyz) as v0/e1/e2 records; a non-finite coordinate is refused,
+// naming its triangle.
+std::vector<ShadowTriangle> shadow_triangles(const float* positions, uint32_t count);
 
 // Everything that depends on one configuration (resolution, spp, modes, camera).
 struct FrameResources;
@@ -55,7 +60,7 @@ class Renderer {
     hvk_scene_stats scene_stats() const;
     double configure(const hvk_config& cfg);
     void render(uint32_t frames, hvk_frame_timing* timings);
-    void count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays, uint64_t* truncated_pixels);
+    void count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays, uint64_t* rays_cast, uint64_t* truncated_pixels);
     void read_shadow(float* out) const;
     void read_gbuffer(float* position, float* normal) const;
     void read_final(uint8_t* rgba) const;

@@ -206,3 +206,34 @@ def test_enclosure_skip_refused_when_light_outside(renderer: Renderer) -> None:
     assert renderer.scene_stats().enclosure_skip_applied == 0
     assert np.array_equal(skipped, brute)
     assert float(brute.mean()) > 0.9  # the ceiling really shadows everything
+
+
+def test_enclosure_skip_refused_when_geometry_touches_a_wall(renderer: Renderer) -> None:
+    # A box resting on the floor: an offset point on its base could cross the floor's plane.
+    tri = np.array([[[-1.0, 0.0, -3.0], [1.0, 0.0, -3.0], [0.0, 0.0, -2.0]]])  # flat on the floor
+    scene = place_mesh(tri.reshape(-1, 3), np.arange(3).reshape(1, 3))
+    mesh_vertex = np.arange(len(scene.vertices))[:, None] >= 8  # after the room's 8 corners
+    on_floor = np.where(mesh_vertex, scene.vertices * [1, 0, 1], scene.vertices).astype(np.float32)
+    lowered = dataclasses.replace(scene, vertices=on_floor)
+    upload(renderer, lowered)
+    _frame(renderer, lowered, "bvh", skips=("enclosure",), res=(16, 12))
+    assert renderer.scene_stats().enclosure_skip_applied == 0
+
+
+def test_horizon_skip_is_off_by_default_for_open_meshes(renderer: Renderer) -> None:
+    tri = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    open_scene = place_mesh(tri, np.arange(3).reshape(1, 3))
+    assert not open_scene.closed and thesis_scene(1).closed
+    assert frame_config(open_scene, 8, 8, accel="bvh").skips == ("enclosure",)
+    assert frame_config(thesis_scene(1), 8, 8, accel="bvh").skips == ("enclosure", "horizon")
+
+
+def test_rays_cast_leave_out_the_horizon_skip(renderer: Renderer) -> None:
+    scene = thesis_scene(3)
+    upload(renderer, scene)
+    for skips, fewer in (((), False), (("horizon",), True)):
+        renderer.configure(frame_config(scene, 64, 48, accel="bvh", skips=skips))
+        renderer.render(1)
+        c = renderer.count_tests()
+        assert c.shadow_rays == 64 * 48 * 3
+        assert (c.rays_cast < c.shadow_rays) == fewer and c.rays_cast % 3 == 0

@@ -217,3 +217,20 @@ def test_bench_auto_records_its_choice(tmp_path: Path) -> None:
     p, rows = bench(tmp_path, ["--res", "32x24", "--steps", "2", "--accel", "auto", "--frames", "1", "--warmup", "0"])
     assert [(r["accel_requested"], r["accel"]) for r in rows] == [("auto", "bvh")] * 2
     assert sum("hybridvk: auto: thesis-step" in ln and "-> bvh" in ln for ln in p.stderr.splitlines()) == 2
+
+
+def test_failed_device_creation_is_quiet(tmp_path: Path) -> None:
+    code = "from hybrid_vk.native import NativeError, Renderer\ntry:\n    Renderer(device=99)\n"
+    code += "except NativeError as e:\n    print(e)"
+    p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, check=False)
+    assert p.returncode == 0 and "out of range" in p.stdout
+    assert p.stderr == "", p.stderr  # no "Exception ignored in __del__"
+
+
+def test_bad_validation_variable(tmp_path: Path) -> None:
+    env = dict(os.environ, HYBRIDVK_VALIDATION="yes")
+    p = subprocess.run([sys.executable, "-m", "hybrid_vk.cli", "render", "--res", "8x8"], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, check=False)  # fmt: skip
+    assert (
+        p.returncode == 2 and p.stderr.strip() == "hybridvk: error: bad HYBRIDVK_VALIDATION 'yes': expected 0, 1 or 2"
+    )

@@ -8,7 +8,6 @@ multiples of 1/spp, so they are compared exactly, never within a tolerance.
 
 from __future__ import annotations
 
-import dataclasses
 import warnings
 from dataclasses import dataclass, replace
 
@@ -297,8 +296,9 @@ def test_count_tests_match_reference(renderer: Renderer, step_scenes: dict[int, 
     cfg = _config(scene, "none")
     frame = _render(renderer, cfg)
     expected = _check_shadow(scene, cfg, frame, f"step {step} counts")
-    tests, rays, truncated = dataclasses.astuple(renderer.count_tests())
-    assert truncated == 0
+    counts = renderer.count_tests()
+    tests, rays = counts.triangle_tests, counts.shadow_rays
+    assert counts.truncated_pixels == 0 and counts.rays_cast == rays  # none/spheres: no skips
     assert rays == int(expected.surface.sum()) * cfg.spp
     want = ref.count_tests_none(expected.blockers, scene.triangle_count)
     assert tests <= rays * scene.triangle_count
@@ -307,7 +307,8 @@ def test_count_tests_match_reference(renderer: Renderer, step_scenes: dict[int, 
 
     renderer.configure(replace(cfg, accel="spheres"))
     renderer.render(1)
-    culled, culled_rays, _ = dataclasses.astuple(renderer.count_tests())
+    culled_counts = renderer.count_tests()
+    culled, culled_rays = culled_counts.triangle_tests, culled_counts.shadow_rays
     want_culled = ref.count_tests_spheres(
         expected.blockers, expected.origins, expected.targets, scene.object_spheres(), scene.object_ranges
     )

@@ -31,9 +31,11 @@ extern "C" {
 #define HVK_FETCH_STORAGE 0u /* storage buffer */
 #define HVK_FETCH_TEXEL 1u   /* uniform texel buffer (RGBA32F samplerBuffer) */
 
-/* Work skips (hvk_config.skips): each provably leaves the shadow factor unchanged. */
+/* Work skips (hvk_config.skips): each leaves the shadow factor unchanged where its condition holds. */
 #define HVK_SKIP_ENCLOSURE 1u /* shadow rays ignore the scene's convex enclosure (the room) */
-#define HVK_SKIP_HORIZON 2u   /* light entirely below the surface's horizon: 1, no rays */
+#define HVK_SKIP_HORIZON                                                    \
+    2u /* light entirely below the surface's horizon: 1, no rays (exact for \
+          closed geometry: a ray from a surface's back side meets the mesh) */
 
 typedef struct hvk_context hvk_context;
 
@@ -88,8 +90,8 @@ typedef struct hvk_scene_stats {
 } hvk_scene_stats;
 
 /* A BVH as built for the device, for inspection: nodes (node_count * 16 floats, the layout of
- * glsl/common/bvh.glsl) and order (count entries: leaf position -> input triangle). Call with
- * nodes = NULL first to learn node_count. positions: count * 9 floats. */
+ * glsl/common/bvh.glsl; node_capacity nodes room) and order (count entries: leaf position ->
+ * input triangle). Call with nodes = NULL first to learn node_count. positions: count * 9 floats. */
 typedef struct hvk_bvh_info {
     uint32_t node_count;
     uint32_t leaf_count;
@@ -110,7 +112,7 @@ HVK_API const char* hvk_last_error(void);
 
 /* Devices as the loader lists them; index i is what hvk_create takes. */
 HVK_API int hvk_list_devices(hvk_device_info* out, uint32_t capacity, uint32_t* count);
-/* device_index < 0: the first GPU, else the first CPU device. validation: 0 off, 1 Khronos layer,
+/* device_index < 0: the first GPU, else the first device listed. validation: 0 off, 1 Khronos layer,
  * 2 layer plus synchronization validation. */
 HVK_API int hvk_create(int32_t device_index, int32_t validation, hvk_context** out);
 HVK_API void hvk_destroy(hvk_context* ctx);
@@ -127,14 +129,16 @@ HVK_API int hvk_set_scene(hvk_context* ctx, const float* positions, const float*
                           uint32_t triangle_count, const float* spheres, const uint32_t* ranges, uint32_t object_count,
                           uint32_t enclosure_triangles, double* upload_ms);
 HVK_API int hvk_scene_stats_get(hvk_context* ctx, hvk_scene_stats* out);
-HVK_API int hvk_bvh_build(const float* positions, uint32_t count, float* nodes, uint32_t* order, hvk_bvh_info* info);
+HVK_API int hvk_bvh_build(const float* positions, uint32_t count, float* nodes, uint32_t node_capacity, uint32_t* order,
+                          hvk_bvh_info* info);
 /* Builds images, pipelines and the per-frame command buffer; reports pipeline creation time. */
 HVK_API int hvk_configure(hvk_context* ctx, const hvk_config* cfg, double* pipeline_ms);
 /* Submits the recorded frame `frames` times, one timing record per frame. */
 HVK_API int hvk_render(hvk_context* ctx, uint32_t frames, hvk_frame_timing* timings);
-/* Runs the shadow pass once more in a counting variant: exact ray-triangle tests, rays cast, and
+/* Runs the shadow pass once more in a counting variant: exact ray-triangle tests; shadow_rays,
+ * the pixel samples with a surface (effective rays); rays_cast, those not answered by a skip; and
  * pixels whose loops the driver cut short (lavapipe's loop cap; their shadow factor is wrong). */
-HVK_API int hvk_count_tests(hvk_context* ctx, uint64_t* triangle_tests, uint64_t* shadow_rays,
+HVK_API int hvk_count_tests(hvk_context* ctx, uint64_t* triangle_tests, uint64_t* shadow_rays, uint64_t* rays_cast,
                             uint64_t* truncated_pixels);
 
 /* Read back the last frame. shadow: H*W f32. position, normal: H*W*4 f32. rgba: H*W*4 u8. */
