@@ -128,58 +128,56 @@ struct Builder {
 
     // Splits nodes[ni] into two children appended to `out` (true), or leaves it a leaf.
     bool split(std::vector<BuildNode>& out, uint32_t ni) {
-        {
-            const BuildNode node = out[ni];
-            if (node.count <= 2) return false;
-            const Split s = find_split(node);
-            // SAH with traversal cost 1 and intersection cost 1, relative to the node's area.
-            const float parent_area = node.box.area();
-            const float split_cost = parent_area > 0 ? 1.0f + s.cost / parent_area : kInf;
-            uint32_t mid;
-            BuildNode l, r;
-            if (s.axis >= 0 && (split_cost < float(node.count) || node.count > kBvhMaxLeaf)) {
-                // Partition by bin; the children's centroid boxes grow on the way (the pass
-                // touches every triangle anyway), their boxes come from the bins.
-                uint32_t i = node.left_or_first, j = node.left_or_first + node.count;
-                while (i < j) {
-                    const float* c = centroid[i].data();
-                    if (std::min(kBins - 1, int((c[s.axis] - s.lo) * s.scale)) < s.bin) {
-                        l.centroids.grow(c);
-                        ++i;
-                    } else {
-                        r.centroids.grow(c);
-                        swap_triangles(i, --j);
-                    }
+        const BuildNode node = out[ni];
+        if (node.count <= 2) return false;
+        const Split s = find_split(node);
+        // SAH with traversal cost 1 and intersection cost 1, relative to the node's area.
+        const float parent_area = node.box.area();
+        const float split_cost = parent_area > 0 ? 1.0f + s.cost / parent_area : kInf;
+        uint32_t mid;
+        BuildNode l, r;
+        if (s.axis >= 0 && (split_cost < float(node.count) || node.count > kBvhMaxLeaf)) {
+            // Partition by bin; the children's centroid boxes grow on the way (the pass
+            // touches every triangle anyway), their boxes come from the bins.
+            uint32_t i = node.left_or_first, j = node.left_or_first + node.count;
+            while (i < j) {
+                const float* c = centroid[i].data();
+                if (std::min(kBins - 1, int((c[s.axis] - s.lo) * s.scale)) < s.bin) {
+                    l.centroids.grow(c);
+                    ++i;
+                } else {
+                    r.centroids.grow(c);
+                    swap_triangles(i, --j);
                 }
-                mid = i;
-                l.box = s.left;
-                r.box = s.right;
-            } else if (node.count > kBvhMaxLeaf) {
-                // No usable split (every centroid equal, e.g. identical triangles): halve by index,
-                // which still bounds the depth by log2(count).
-                mid = node.left_or_first + node.count / 2;
-                bounds(node.left_or_first, mid - node.left_or_first, l.box, l.centroids);
-                bounds(mid, node.left_or_first + node.count - mid, r.box, r.centroids);
-            } else {
-                return false;  // a leaf: splitting costs more than it saves
             }
-            const uint32_t left_count = mid - node.left_or_first;
-            const uint32_t li = uint32_t(out.size());
-            l.left_or_first = node.left_or_first;
-            l.count = left_count;
-            l.depth = node.depth + 1;
-            r.left_or_first = mid;
-            r.count = node.count - left_count;
-            r.depth = node.depth + 1;
-            if (l.depth > kBvhMaxDepth)
-                fail(HVK_ERROR_UNSUPPORTED, "BVH would be deeper than the traversal stack allows (" +
-                                                std::to_string(kBvhMaxDepth) + " levels)");
-            out.push_back(l);
-            out.push_back(r);
-            out[ni].left_or_first = li;
-            out[ni].count = 0;
-            return true;
+            mid = i;
+            l.box = s.left;
+            r.box = s.right;
+        } else if (node.count > kBvhMaxLeaf) {
+            // No usable split (every centroid equal, e.g. identical triangles): halve by index,
+            // which still bounds the depth by log2(count).
+            mid = node.left_or_first + node.count / 2;
+            bounds(node.left_or_first, mid - node.left_or_first, l.box, l.centroids);
+            bounds(mid, node.left_or_first + node.count - mid, r.box, r.centroids);
+        } else {
+            return false;  // a leaf: splitting costs more than it saves
         }
+        const uint32_t left_count = mid - node.left_or_first;
+        const uint32_t li = uint32_t(out.size());
+        l.left_or_first = node.left_or_first;
+        l.count = left_count;
+        l.depth = node.depth + 1;
+        r.left_or_first = mid;
+        r.count = node.count - left_count;
+        r.depth = node.depth + 1;
+        if (l.depth > kBvhMaxDepth)
+            fail(HVK_ERROR_UNSUPPORTED,
+                 "BVH would be deeper than the traversal stack allows (" + std::to_string(kBvhMaxDepth) + " levels)");
+        out.push_back(l);
+        out.push_back(r);
+        out[ni].left_or_first = li;
+        out[ni].count = 0;
+        return true;
     }
 
     void subdivide(std::vector<BuildNode>& out, uint32_t root) {

@@ -113,7 +113,9 @@ std::vector<VkPhysicalDevice> Instance::physical_devices() const {
 }
 
 hvk_device_info describe(VkPhysicalDevice physical) {
+    VkPhysicalDeviceMaintenance3Properties m3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_3_PROPERTIES};
     VkPhysicalDeviceDriverProperties driver{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_DRIVER_PROPERTIES};
+    driver.pNext = &m3;
     VkPhysicalDeviceSubgroupProperties subgroup{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SUBGROUP_PROPERTIES};
     subgroup.pNext = &driver;
     VkPhysicalDeviceProperties2 props{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2};
@@ -140,10 +142,6 @@ hvk_device_info describe(VkPhysicalDevice physical) {
     // in total (LP_MAX_TGSI_LOOP_ITERATIONS, shared by every loop), without any error.
     info.loop_iteration_cap = driver.driverID == VK_DRIVER_ID_MESA_LLVMPIPE ? 65535u : 0u;
 
-    VkPhysicalDeviceMaintenance3Properties m3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_3_PROPERTIES};
-    VkPhysicalDeviceProperties2 props3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2};
-    props3.pNext = &m3;
-    vkGetPhysicalDeviceProperties2(physical, &props3);
     info.max_memory_allocation_size = m3.maxMemoryAllocationSize;
 
     VkPhysicalDeviceMemoryProperties mem{};

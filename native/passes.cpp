@@ -19,6 +19,7 @@ namespace {
 // Timestamp slots: before the first pass, then after each of the three passes.
 constexpr uint32_t kTimestamps = 4;
 constexpr uint32_t kLocalSize = 8;  // every compute pass runs 8x8 invocations per workgroup
+constexpr uint32_t groups(uint32_t pixels) { return (pixels + kLocalSize - 1) / kLocalSize; }
 
 // Specialization constant ids, as declared in shadow.comp / primary.comp.
 constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2, kSpecSkipHorizon = 3, kSpecSkipEnclosure = 4,
@@ -563,8 +564,7 @@ double Renderer::configure(const hvk_config& cfg) {
 }
 
 void Renderer::record(FrameResources& f) const {
-    const uint32_t groups_x = (f.cfg.width + kLocalSize - 1) / kLocalSize;
-    const uint32_t groups_y = (f.cfg.height + kLocalSize - 1) / kLocalSize;
+    const uint32_t groups_x = groups(f.cfg.width), groups_y = groups(f.cfg.height);
     VkCommandBuffer cmd = f.cmd;
     VkCommandBufferBeginInfo begin{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
     VK_CHECK(vkBeginCommandBuffer(cmd, &begin));
@@ -669,8 +669,7 @@ void Renderer::count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays, uint
                        VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
         vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, f.shadow_count_pipeline);
         vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_, 0, 1, &f.set, 0, nullptr);
-        vkCmdDispatch(cmd, (f.cfg.width + kLocalSize - 1) / kLocalSize, (f.cfg.height + kLocalSize - 1) / kLocalSize,
-                      1);
+        vkCmdDispatch(cmd, groups(f.cfg.width), groups(f.cfg.height), 1);
     });
     const size_t pixels = size_t(f.cfg.width) * f.cfg.height;
     std::vector<uint32_t> counts(f.test_counts.size / sizeof(uint32_t));
