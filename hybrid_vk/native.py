@@ -70,6 +70,8 @@ class _Config(ctypes.Structure):
         ("seed", ctypes.c_uint32),
         ("skips", ctypes.c_uint32),
         ("bvh_node_fetch", ctypes.c_uint32),
+        ("shadow_group_x", ctypes.c_uint32),
+        ("shadow_group_y", ctypes.c_uint32),
         ("eye", ctypes.c_float * 3),
         ("target", ctypes.c_float * 3),
         ("up", ctypes.c_float * 3),
@@ -165,6 +167,7 @@ class FrameConfig:
     shadow_offset: float
     skips: tuple[str, ...] = ()
     bvh_node_fetch: str = "texel"  # measured faster on lavapipe: see native/layouts.hpp (BvhNode)
+    shadow_group: tuple[int, int] = (0, 0)  # shadow-pass workgroup shape; (0, 0): the native default
     ambient: float = 0.15
     diffuse: float = 0.75
     specular: float = 0.25
@@ -437,6 +440,7 @@ class Renderer:
         if cfg.bvh_node_fetch not in NODE_FETCH:
             raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown bvh_node_fetch {cfg.bvh_node_fetch!r}")
         c.bvh_node_fetch = NODE_FETCH[cfg.bvh_node_fetch]
+        c.shadow_group_x, c.shadow_group_y = cfg.shadow_group
         c.accel, c.primary = ACCEL_MODES[cfg.accel], PRIMARY_MODES[cfg.primary]
         c.eye[:], c.target[:], c.up[:] = cfg.eye, cfg.target, cfg.up
         c.fov_y_deg, c.z_near, c.z_far = cfg.fov_y_deg, cfg.z_near, cfg.z_far

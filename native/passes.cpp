@@ -19,11 +19,17 @@ namespace {
 // Timestamp slots: before the first pass, then after each of the three passes.
 constexpr uint32_t kTimestamps = 4;
 constexpr uint32_t kLocalSize = 8;  // every compute pass runs 8x8 invocations per workgroup
-constexpr uint32_t groups(uint32_t pixels) { return (pixels + kLocalSize - 1) / kLocalSize; }
+constexpr uint32_t groups(uint32_t pixels, uint32_t local_size = kLocalSize) {
+    return (pixels + local_size - 1) / local_size;
+}
+
+// The shadow pass's workgroup shape (hvk_config.shadow_group_*; 0 x 0 = 8 x 8).
+uint32_t shadow_group_x(const hvk_config& c) { return c.shadow_group_x == 0 ? kLocalSize : c.shadow_group_x; }
+uint32_t shadow_group_y(const hvk_config& c) { return c.shadow_group_y == 0 ? kLocalSize : c.shadow_group_y; }
 
 // Specialization constant ids, as declared in shadow.comp / primary.comp.
 constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2, kSpecSkipHorizon = 3, kSpecSkipEnclosure = 4,
-                   kSpecNodeFetch = 5;
+                   kSpecNodeFetch = 5, kSpecGroupX = 6, kSpecGroupY = 7;
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -43,6 +49,11 @@ void check_config(const hvk_config& c, const hvk_device_info& info) {
     if (c.primary > HVK_PRIMARY_RAY) bad("unknown primary mode " + std::to_string(c.primary));
     if (c.skips & ~(HVK_SKIP_ENCLOSURE | HVK_SKIP_HORIZON)) bad("unknown skip bits " + std::to_string(c.skips));
     if (c.bvh_node_fetch > HVK_FETCH_TEXEL) bad("unknown bvh_node_fetch " + std::to_string(c.bvh_node_fetch));
+    if ((c.shadow_group_x == 0) != (c.shadow_group_y == 0) ||
+        uint64_t(shadow_group_x(c)) * shadow_group_y(c) > info.max_compute_work_group_invocations)
+        bad("shadow workgroup " + std::to_string(c.shadow_group_x) + "x" + std::to_string(c.shadow_group_y) +
+            " must be 0x0 or fit maxComputeWorkGroupInvocations " +
+            std::to_string(info.max_compute_work_group_invocations));
     if (!finite3(c.eye) || !finite3(c.target) || !finite3(c.up) || !finite3(c.light_center))
         bad("camera/light not finite");
     if (!(c.fov_y_deg > 0.0f && c.fov_y_deg < 180.0f)) bad("fov_y_deg must be in (0, 180)");
@@ -249,7 +260,9 @@ std::vector<Specialization> shadow_constants(const FrameResources& f, bool count
             {kSpecCountTests, count_tests ? 1u : 0u},
             {kSpecSkipHorizon, (f.cfg.skips & HVK_SKIP_HORIZON) ? 1u : 0u},
             {kSpecSkipEnclosure, f.skip_enclosure ? 1u : 0u},
-            {kSpecNodeFetch, f.cfg.bvh_node_fetch}};
+            {kSpecNodeFetch, f.cfg.bvh_node_fetch},
+            {kSpecGroupX, shadow_group_x(f.cfg)},
+            {kSpecGroupY, shadow_group_y(f.cfg)}};
 }
 }  // namespace
 
@@ -614,7 +627,7 @@ void Renderer::record(FrameResources& f) const {
     // Pass 2: shadow rays.
     vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, f.shadow_pipeline);
     vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_, 0, 1, &f.set, 0, nullptr);
-    vkCmdDispatch(cmd, groups_x, groups_y, 1);
+    vkCmdDispatch(cmd, groups(f.cfg.width, shadow_group_x(f.cfg)), groups(f.cfg.height, shadow_group_y(f.cfg)), 1);
     vkCmdWriteTimestamp(cmd, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, f.timestamps, 2);
     memory_barrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                    VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
@@ -669,7 +682,7 @@ void Renderer::count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays, uint
                        VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
         vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, f.shadow_count_pipeline);
         vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_, 0, 1, &f.set, 0, nullptr);
-        vkCmdDispatch(cmd, groups(f.cfg.width), groups(f.cfg.height), 1);
+        vkCmdDispatch(cmd, groups(f.cfg.width, shadow_group_x(f.cfg)), groups(f.cfg.height, shadow_group_y(f.cfg)), 1);
     });
     const size_t pixels = size_t(f.cfg.width) * f.cfg.height;
     std::vector<uint32_t> counts(f.test_counts.size / sizeof(uint32_t));

@@ -9,7 +9,7 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from hybrid_vk.native import BvhArrays, Renderer, build_bvh
+from hybrid_vk.native import BvhArrays, NativeError, Renderer, build_bvh
 from hybrid_vk.scene import Light, Scene, frame_config, place_mesh, thesis_scene, upload
 
 LEAF = np.uint32(0x80000000)
@@ -237,3 +237,25 @@ def test_rays_cast_leave_out_the_horizon_skip(renderer: Renderer) -> None:
         c = renderer.count_tests()
         assert c.shadow_rays == 64 * 48 * 3
         assert (c.rays_cast < c.shadow_rays) == fewer and c.rays_cast % 3 == 0
+
+
+@pytest.mark.parametrize("group", [(16, 4), (32, 2), (8, 1), (3, 5)])
+def test_shadow_workgroup_shape_changes_nothing_but_speed(renderer: Renderer, group: tuple[int, int]) -> None:
+    scene = thesis_scene(2)
+    upload(renderer, scene)
+    base = frame_config(scene, 50, 30, accel="bvh")  # not a multiple of any shape: edge groups
+    renderer.configure(base)
+    renderer.render(1)
+    reference = renderer.read_shadow()
+    renderer.configure(dataclasses.replace(base, shadow_group=group))
+    renderer.render(1)
+    assert np.array_equal(renderer.read_shadow(), reference)
+
+
+def test_bad_workgroup_shape_refused(renderer: Renderer) -> None:
+    scene = thesis_scene(1)
+    upload(renderer, scene)
+    for group in ((0, 8), (64, 64)):
+        with pytest.raises(NativeError) as e:
+            renderer.configure(dataclasses.replace(frame_config(scene, 8, 8, accel="bvh"), shadow_group=group))
+        assert "shadow workgroup" in str(e.value)

@@ -69,6 +69,8 @@ typedef struct hvk_config {
     uint32_t seed;
     uint32_t skips;          /* HVK_SKIP_* bits */
     uint32_t bvh_node_fetch; /* HVK_FETCH_*: where --accel bvh reads its nodes from */
+    uint32_t shadow_group_x; /* shadow-pass workgroup shape; 0 x 0 means the default 8 x 8 */
+    uint32_t shadow_group_y;
     float eye[3], target[3], up[3];
     float fov_y_deg, z_near, z_far;
     float light_center[3], light_radius;
