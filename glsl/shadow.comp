@@ -3,7 +3,7 @@
 // Shadow pass: SPP rays per pixel from the surface point to random points in the light's ball;
 // the shadow factor is the fraction blocked. Reads the G-buffer and triangle positions only.
 // Workgroup shape from the host (hvk_config.shadow_group_*, default 8x8). Measured on lavapipe
-// (results/shadow-group.csv, interleaved A/B): 16x4, 32x2, 16x16 and 8x1 are all within 5 % of
+// (results/shadow-group.csv, interleaved A/B): 16x4, 32x2, 16x16 and 8x1 are all within 6 % of
 // 8x8 at steps 5, 8 and 10, so the shape stays 8x8: a multiple of the 8-lane SIMD width.
 layout(local_size_x_id = 6, local_size_y_id = 7) in;
 layout(constant_id = 0) const uint SPP = 3u;
