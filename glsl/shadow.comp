@@ -12,8 +12,10 @@ layout(constant_id = 2) const bool COUNT_TESTS = false;  // per-pixel triangle-t
 layout(constant_id = 3) const bool SKIP_HORIZON = false;  // HVK_SKIP_HORIZON
 layout(constant_id = 4) const bool SKIP_ENCLOSURE = false;  // HVK_SKIP_ENCLOSURE
 layout(constant_id = 5) const uint NODE_FETCH = 0u;  // HVK_FETCH_*
+layout(constant_id = 8) const uint SAMPLER = 0u;  // HVK_SAMPLER_*, see samplers.glsl
 #include "bindings.glsl"
 #include "rng.glsl"
+#include "samplers.glsl"
 #include "intersect.glsl"
 #include "trace.glsl"
 layout(set = 0, binding = 1, rgba32f) uniform readonly image2D g_position;
@@ -41,7 +43,7 @@ void main() {
         uint s;
         for (s = 0u; s < SPP; ++s) {
             vec3 u = unit_floats(pcg4d(uvec4(px, s, frame.dims.z)));
-            vec3 d = sample_ball(u, frame.light.xyz, frame.light.w) - o;
+            vec3 d = light_sample(u, o, frame.light.xyz, frame.light.w) - o;
             float tmax = 1.0;  // the segment ends at its light point
             uint hit;
             if (trace(o, d, true, SKIP_ENCLOSURE, tmax, hit, tests)) blocked += 1.0;

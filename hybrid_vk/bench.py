@@ -19,7 +19,7 @@ from .scene import Scene, frame_config, upload
 # One CSV row per (resolution, step, accel), columns in this order.
 CSV_COLUMNS = [
     "device", "driver", "width", "height", "step", "scene", "triangles", "accel", "accel_requested", "skips",
-    "primary", "spp", "seed",
+    "primary", "sampler", "spp", "seed",
     "status", "truncated_pixels",
     "frames", "warmup", "fps", "frame_ms", "frame_ms_p5", "frame_ms_p95", "raster_ms", "shadow_ms",
     "composite_ms", "gpu_ms", "shadow_rays", "rays_cast", "mrays_per_s", "ray_triangle_tests", "gtests_per_s",
@@ -38,6 +38,7 @@ class SweepSpec:
     warmup: int = 3
     seed: int = 1
     skips: tuple[str, ...] | None = None  # None: each mode's defaults (scene.DEFAULT_SKIPS)
+    sampler: str = "volume"
 
 
 def source_commit() -> str:
@@ -78,7 +79,15 @@ def run_case(
     stamp: dict[str, str],
 ) -> dict[str, object]:
     cfg = frame_config(
-        scene, width, height, spp=spec.spp, accel=accel, primary=spec.primary, seed=spec.seed, skips=spec.skips
+        scene,
+        width,
+        height,
+        spp=spec.spp,
+        accel=accel,
+        primary=spec.primary,
+        seed=spec.seed,
+        skips=spec.skips,
+        sampler=spec.sampler,
     )
     pipeline_ms = renderer.configure(cfg)
     first_frame_ms = float("nan")
@@ -109,6 +118,7 @@ def run_case(
         "status": "ok" if counts.truncated_pixels == 0 else "truncated",
         "truncated_pixels": counts.truncated_pixels,
         "primary": spec.primary,
+        "sampler": spec.sampler,
         "spp": spec.spp,
         "seed": spec.seed,
         "frames": spec.frames,

@@ -25,6 +25,7 @@ from .native import (
     HVK_ERROR_INVALID_ARGUMENT,
     HVK_ERROR_UNSUPPORTED,
     PRIMARY_MODES,
+    SAMPLERS,
     SKIPS,
     NativeError,
     Renderer,
@@ -129,6 +130,9 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--primary", choices=list(PRIMARY_MODES), default="raster",
                    help="primary visibility: raster pass or primary rays in compute")  # fmt: skip
     p.add_argument("--mesh", type=Path, help="place this mesh (OBJ, PLY, STL, GLB) in the room instead of the boxes")
+    p.add_argument("--sampler", choices=list(SAMPLERS), default="volume",
+                   help="where shadow rays end: volume (in the ball, the thesis's rule), surface, or cone "
+                   "(uniform over the light's cone: unbiased)")  # fmt: skip
     p.add_argument("--skips", type=skips, default=None, help="work skips: 'auto' (bvh: enclosure,horizon; none and "
                    "spheres: none, as the thesis), 'none', or a list of enclosure,horizon")  # fmt: skip
 
@@ -206,7 +210,8 @@ def _scene_factory(mesh: Path | None, step: int, seed: int) -> Callable[[], Scen
 
 def cmd_bench(args: argparse.Namespace) -> int:
     spec = SweepSpec(resolutions=args.res, accels=args.accel, primary=args.primary, spp=args.spp,
-                     frames=args.frames, warmup=args.warmup, seed=args.seed, skips=args.skips)  # fmt: skip
+                     frames=args.frames, warmup=args.warmup, seed=args.seed, skips=args.skips,
+                     sampler=args.sampler)  # fmt: skip
     if args.mesh is not None:
         mesh = mesh_scene(args.mesh)  # fails on a bad mesh before any device work
         scenes = [(0, lambda: mesh)]
@@ -258,7 +263,7 @@ def cmd_render(args: argparse.Namespace) -> int:
             print(f"hybridvk: auto: {scene.name} {width}x{height} -> {args.accel} ({reason})", file=sys.stderr)
         upload(r, scene)
         r.configure(frame_config(scene, width, height, spp=args.spp, accel=args.accel, primary=args.primary,
-                                 seed=args.seed, skips=args.skips))  # fmt: skip
+                                 seed=args.seed, skips=args.skips, sampler=args.sampler))  # fmt: skip
         t = r.render(1)
         shadow = r.read_shadow()
         position, normal = r.read_gbuffer()

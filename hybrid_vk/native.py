@@ -24,6 +24,7 @@ HVK_ERROR_UNSUPPORTED = 4
 ACCEL_MODES = {"none": 0, "spheres": 1, "bvh": 2}
 SKIPS = {"enclosure": 1, "horizon": 2}  # HVK_SKIP_*: work that provably cannot change the answer
 NODE_FETCH = {"storage": 0, "texel": 1}  # HVK_FETCH_*: where --accel bvh reads its nodes
+SAMPLERS = {"volume": 0, "surface": 1, "cone": 2}  # HVK_SAMPLER_*: where shadow rays end
 PRIMARY_MODES = {"raster": 0, "ray": 1}
 DEVICE_TYPES = {0: "other", 1: "integrated-gpu", 2: "discrete-gpu", 3: "virtual-gpu", 4: "cpu"}
 
@@ -72,6 +73,7 @@ class _Config(ctypes.Structure):
         ("bvh_node_fetch", ctypes.c_uint32),
         ("shadow_group_x", ctypes.c_uint32),
         ("shadow_group_y", ctypes.c_uint32),
+        ("sampler", ctypes.c_uint32),
         ("eye", ctypes.c_float * 3),
         ("target", ctypes.c_float * 3),
         ("up", ctypes.c_float * 3),
@@ -168,6 +170,7 @@ class FrameConfig:
     skips: tuple[str, ...] = ()
     bvh_node_fetch: str = "texel"  # measured faster on lavapipe: see native/layouts.hpp (BvhNode)
     shadow_group: tuple[int, int] = (0, 0)  # shadow-pass workgroup shape; (0, 0): the native default
+    sampler: str = "volume"
     ambient: float = 0.15
     diffuse: float = 0.75
     specular: float = 0.25
@@ -441,6 +444,9 @@ class Renderer:
             raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown bvh_node_fetch {cfg.bvh_node_fetch!r}")
         c.bvh_node_fetch = NODE_FETCH[cfg.bvh_node_fetch]
         c.shadow_group_x, c.shadow_group_y = cfg.shadow_group
+        if cfg.sampler not in SAMPLERS:
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown sampler {cfg.sampler!r}")
+        c.sampler = SAMPLERS[cfg.sampler]
         c.accel, c.primary = ACCEL_MODES[cfg.accel], PRIMARY_MODES[cfg.primary]
         c.eye[:], c.target[:], c.up[:] = cfg.eye, cfg.target, cfg.up
         c.fov_y_deg, c.z_near, c.z_far = cfg.fov_y_deg, cfg.z_near, cfg.z_far

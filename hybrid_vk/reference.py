@@ -4,7 +4,8 @@ Everything here is brute force NumPy in float64, written from the shader sources
 than from the native code, so an agreement between the two is evidence, not an echo:
 
 * ``pcg4d`` is the integer hash of glsl/common/rng.glsl, bit for bit;
-* ``volume_samples`` rebuilds every light sample point of shadow.comp from that hash;
+* ``light_samples`` rebuilds every light sample point of shadow.comp from that hash, for each
+  sampler of glsl/common/samplers.glsl;
 * ``first_hit`` / ``closest_hit`` are Moller-Trumbore with exactly the rules of
   glsl/common/intersect.glsl (det == 0 misses, u in [0, 1], v >= 0, u + v <= 1, 0 < t < tmax);
 * ``shadow_factor_reference`` and ``count_tests_*`` follow shadow.comp and trace.glsl;
@@ -58,19 +59,94 @@ def pcg4d(x: npt.ArrayLike, y: npt.ArrayLike, s: npt.ArrayLike, seed: npt.ArrayL
     return vx.reshape(shape), vy.reshape(shape), vz.reshape(shape), vw.reshape(shape)
 
 
-def volume_samples(width: int, height: int, spp: int, seed: int, *, center: npt.ArrayLike, radius: float) -> F64:
-    """(H, W, spp, 3) light sample points of sampler ``volume``, as shadow.comp draws them."""
+def _uniforms(width: int, height: int, spp: int, seed: int) -> tuple[F64, F64, F64]:
+    """(H, W, spp) uniforms u.x, u.y, u.z of rng.glsl's unit_floats(pcg4d(x, y, s, seed))."""
     rows, cols, samples = np.meshgrid(np.arange(height), np.arange(width), np.arange(spp), indexing="ij")
     hx, hy, hz, _ = pcg4d(cols, rows, samples, seed)
     # unit_floats: the top 24 bits, so u is exact in float32 and float64 alike.
     ux, uy, uz = (np.right_shift(h, np.uint32(8)).astype(np.float64) * 2.0**-24 for h in (hx, hy, hz))
+    return ux, uy, uz
+
+
+def _sphere_direction(uy: F64, uz: F64) -> F64:
     z = 1.0 - 2.0 * uy
     sxy = np.sqrt(np.maximum(0.0, 1.0 - z * z))
     phi = 2.0 * np.pi * uz
-    direction = np.stack([sxy * np.cos(phi), sxy * np.sin(phi), z], axis=-1)
-    scale = float(radius) * np.cbrt(ux)
-    points: F64 = np.asarray(center, dtype=np.float64) + scale[..., None] * direction
+    out: F64 = np.stack([sxy * np.cos(phi), sxy * np.sin(phi), z], axis=-1)
+    return out
+
+
+def volume_samples(width: int, height: int, spp: int, seed: int, *, center: npt.ArrayLike, radius: float) -> F64:
+    """(H, W, spp, 3) light sample points of sampler ``volume``, as shadow.comp draws them."""
+    ux, uy, uz = _uniforms(width, height, spp, seed)
+    points: F64 = np.asarray(center, dtype=np.float64) + (float(radius) * np.cbrt(ux))[..., None] * _sphere_direction(
+        uy, uz
+    )
     return points
+
+
+def surface_samples(width: int, height: int, spp: int, seed: int, *, center: npt.ArrayLike, radius: float) -> F64:
+    """(H, W, spp, 3) points of sampler ``surface``: uniform on the whole sphere."""
+    _, uy, uz = _uniforms(width, height, spp, seed)
+    points: F64 = np.asarray(center, dtype=np.float64) + float(radius) * _sphere_direction(uy, uz)
+    return points
+
+
+def cone_samples(
+    origins: npt.ArrayLike, width: int, height: int, spp: int, seed: int, *, center: npt.ArrayLike, radius: float
+) -> F64:
+    """(H, W, spp, 3) points of sampler ``cone`` for per-pixel origins (H, W, 3): a direction uniform
+    in the cone the light subtends, ended at its first meeting with the sphere (samplers.glsl)."""
+    ux, uy, _ = _uniforms(width, height, spp, seed)
+    o = np.asarray(origins, dtype=np.float64)[:, :, None, :]
+    c = np.asarray(center, dtype=np.float64)
+    r = float(radius)
+    oc = c - o
+    d2 = (oc * oc).sum(axis=-1)
+    sin2_max = r * r / d2
+    inside = ~(sin2_max < 1.0)
+    s2 = np.where(inside, 0.0, sin2_max)
+    d = np.sqrt(d2)
+    w = oc / d[..., None]
+    one_minus_cos = ux * (s2 / (1.0 + np.sqrt(1.0 - s2)))
+    cos_t = 1.0 - one_minus_cos
+    sin_t = np.sqrt(np.maximum(0.0, one_minus_cos * (2.0 - one_minus_cos)))
+    phi = 2.0 * np.pi * uy
+    sgn = np.where(w[..., 2] >= 0.0, 1.0, -1.0)
+    a = -1.0 / (sgn + w[..., 2])
+    b = w[..., 0] * w[..., 1] * a
+    t1 = np.stack([1.0 + sgn * w[..., 0] ** 2 * a, sgn * b, -sgn * w[..., 0]], axis=-1)
+    t2 = np.stack([b, sgn + w[..., 1] ** 2 * a, -w[..., 1]], axis=-1)
+    direction = (sin_t * np.cos(phi))[..., None] * t1 + (sin_t * np.sin(phi))[..., None] * t2 + cos_t[..., None] * w
+    t = d * cos_t - np.sqrt(np.maximum(0.0, r * r - d2 * sin_t * sin_t))
+    points: F64 = o + t[..., None] * direction
+    ball = volume_samples(width, height, spp, seed, center=center, radius=radius)
+    out: F64 = np.where(inside[..., None], ball, points)  # no cone from inside the light
+    return out
+
+
+SAMPLERS = ("volume", "surface", "cone")
+
+
+def light_samples(
+    sampler: str,
+    origins: npt.ArrayLike,
+    width: int,
+    height: int,
+    *,
+    spp: int,
+    seed: int,
+    center: npt.ArrayLike,
+    radius: float,
+) -> F64:
+    """(H, W, spp, 3) end points of every shadow ray of `sampler` (samplers.glsl's light_sample)."""
+    if sampler == "cone":
+        return cone_samples(origins, width, height, spp, seed, center=center, radius=radius)
+    if sampler == "surface":
+        return surface_samples(width, height, spp, seed, center=center, radius=radius)
+    if sampler == "volume":
+        return volume_samples(width, height, spp, seed, center=center, radius=radius)
+    raise ValueError(f"unknown sampler {sampler!r}")
 
 
 def _edges(triangles: npt.ArrayLike) -> tuple[F64, F64, F64]:
@@ -172,6 +248,7 @@ def shadow_segments(
     center: npt.ArrayLike,
     radius: float,
     offset: float,
+    sampler: str = "volume",
 ) -> tuple[Bool, F64, F64]:
     """(surface mask (H, W), origins (P, 3), targets (P, spp, 3)) of shadow.comp's rays.
 
@@ -182,9 +259,9 @@ def shadow_segments(
     nrm = np.asarray(normal, dtype=np.float64)
     height, width = pos.shape[:2]
     surface = pos[..., 3] != 0.0
-    origins = pos[surface, :3] + float(offset) * nrm[surface, :3]
-    targets = volume_samples(width, height, spp, seed, center=center, radius=radius)[surface]
-    return surface, origins, targets
+    all_origins = pos[..., :3] + float(offset) * nrm[..., :3]
+    targets = light_samples(sampler, all_origins, width, height, spp=spp, seed=seed, center=center, radius=radius)
+    return surface, all_origins[surface], targets[surface]
 
 
 def shadow_factor_reference(
@@ -197,10 +274,11 @@ def shadow_factor_reference(
     center: npt.ArrayLike,
     radius: float,
     offset: float,
+    sampler: str = "volume",
 ) -> F64:
     """(H, W) shadow factor of shadow.comp from a G-buffer; 0 where there is no surface."""
     surface, origins, targets = shadow_segments(
-        position, normal, spp=spp, seed=seed, center=center, radius=radius, offset=offset
+        position, normal, spp=spp, seed=seed, center=center, radius=radius, offset=offset, sampler=sampler
     )
     out = np.zeros(surface.shape)
     out[surface] = shadow_reference(triangles, origins, targets)

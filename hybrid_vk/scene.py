@@ -314,6 +314,7 @@ def frame_config(
     primary: str = "raster",
     seed: int = 1,
     skips: tuple[str, ...] | None = None,
+    sampler: str = "volume",
 ) -> FrameConfig:
     extent = scene.extent()
     return FrameConfig(
@@ -333,6 +334,7 @@ def frame_config(
         light_radius=scene.light.radius,
         shadow_offset=shadow_offset(scene),
         skips=default_skips(scene, accel) if skips is None else skips,
+        sampler=sampler,
     )
 
 

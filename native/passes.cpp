@@ -29,7 +29,7 @@ uint32_t shadow_group_y(const hvk_config& c) { return c.shadow_group_y == 0 ? kL
 
 // Specialization constant ids, as declared in shadow.comp / primary.comp.
 constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2, kSpecSkipHorizon = 3, kSpecSkipEnclosure = 4,
-                   kSpecNodeFetch = 5, kSpecGroupX = 6, kSpecGroupY = 7;
+                   kSpecNodeFetch = 5, kSpecGroupX = 6, kSpecGroupY = 7, kSpecSampler = 8;
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -48,6 +48,7 @@ void check_config(const hvk_config& c, const hvk_device_info& info) {
     if (c.accel > HVK_ACCEL_BVH) bad("unknown accel mode " + std::to_string(c.accel));
     if (c.primary > HVK_PRIMARY_RAY) bad("unknown primary mode " + std::to_string(c.primary));
     if (c.skips & ~(HVK_SKIP_ENCLOSURE | HVK_SKIP_HORIZON)) bad("unknown skip bits " + std::to_string(c.skips));
+    if (c.sampler > HVK_SAMPLER_CONE) bad("unknown sampler " + std::to_string(c.sampler));
     if (c.bvh_node_fetch > HVK_FETCH_TEXEL) bad("unknown bvh_node_fetch " + std::to_string(c.bvh_node_fetch));
     if ((c.shadow_group_x == 0) != (c.shadow_group_y == 0) ||
         uint64_t(shadow_group_x(c)) * shadow_group_y(c) > info.max_compute_work_group_invocations)
@@ -262,7 +263,8 @@ std::vector<Specialization> shadow_constants(const FrameResources& f, bool count
             {kSpecSkipEnclosure, f.skip_enclosure ? 1u : 0u},
             {kSpecNodeFetch, f.cfg.bvh_node_fetch},
             {kSpecGroupX, shadow_group_x(f.cfg)},
-            {kSpecGroupY, shadow_group_y(f.cfg)}};
+            {kSpecGroupY, shadow_group_y(f.cfg)},
+            {kSpecSampler, f.cfg.sampler}};
 }
 }  // namespace
 

@@ -63,6 +63,7 @@ def write_obj(path: Path, text: str) -> Path:
         (["--frames", "0"], "--frames 0"),
         (["--accel", "kdtree"], "kdtree"),
         (["--skips", "everything"], "everything"),
+        (["--sampler", "sobol"], "sobol"),
         (["--primary", "magic"], "magic"),
         (["--seed", "-1"], "--seed -1"),
         (["--device", "no-such-gpu"], "no-such-gpu"),
@@ -216,6 +217,7 @@ def test_bench_marks_a_refused_configuration(tmp_path: Path) -> None:
 def test_bench_auto_records_its_choice(tmp_path: Path) -> None:
     p, rows = bench(tmp_path, ["--res", "32x24", "--steps", "2", "--accel", "auto", "--frames", "1", "--warmup", "0"])
     assert [(r["accel_requested"], r["accel"]) for r in rows] == [("auto", "bvh")] * 2
+    assert {r["sampler"] for r in rows} == {"volume"}
     assert sum("hybridvk: auto: thesis-step" in ln and "-> bvh" in ln for ln in p.stderr.splitlines()) == 2
 
 

@@ -51,8 +51,9 @@ def _config(
     height: int = HEIGHT,
     spp: int = SPP,
     seed: int = SEED,
+    sampler: str = "volume",
 ) -> FrameConfig:
-    return frame_config(scene, width, height, spp=spp, accel=accel, primary=primary, seed=seed)
+    return frame_config(scene, width, height, spp=spp, accel=accel, primary=primary, seed=seed, sampler=sampler)
 
 
 def _render(r: Renderer, cfg: FrameConfig) -> Frame:
@@ -86,6 +87,7 @@ def _shadow_reference(scene: Scene, cfg: FrameConfig, frame: Frame) -> ShadowRef
         center=center,
         radius=_f32(cfg.light_radius),
         offset=_f32(cfg.shadow_offset),
+        sampler=cfg.sampler,
     )
     blockers = ref.shadow_first_blockers(scene.triangles(), origins, targets)
     factor = np.zeros(surface.shape)
@@ -374,3 +376,34 @@ def test_outputs_finite_and_in_range(
     assert final.dtype == np.uint8
     assert final.shape == (12, 16, 4)
     assert (final[..., 3] == 255).all()
+
+
+@pytest.mark.parametrize("step", [1, 2, 3])
+@pytest.mark.parametrize("sampler", ["surface", "cone"])
+@pytest.mark.parametrize("accel", ["none", "bvh"])
+def test_samplers_match_reference(
+    renderer: Renderer, step_scenes: dict[int, Scene], step: int, sampler: str, accel: str
+) -> None:
+    """Every sampler's sample points, rebuilt in float64 from the same hash, block the same rays."""
+    scene = step_scenes[step]
+    upload(renderer, scene)
+    cfg = _config(scene, accel, sampler=sampler)
+    _check_shadow(scene, cfg, _render(renderer, cfg), f"step {step} {sampler} {accel}")
+
+
+def test_cone_samples_lie_on_the_visible_cap() -> None:
+    """Each cone sample is on the sphere, on the side facing the origin, inside the cone."""
+    rng = np.random.default_rng(2)
+    origins = rng.uniform(-5, 5, size=(8, 8, 3))
+    center, radius = np.array([0.3, 4.0, -1.0]), 0.35
+    pts = ref.cone_samples(origins, 8, 8, 16, 9, center=center, radius=radius)
+    o = origins[:, :, None, :]
+    assert np.allclose(np.linalg.norm(pts - center, axis=-1), radius, rtol=1e-9, atol=1e-12)
+    to_center = center - o
+    dist = np.linalg.norm(to_center, axis=-1)
+    to_point = pts - o
+    cos_angle = (to_point * to_center).sum(-1) / (np.linalg.norm(to_point, axis=-1) * dist)
+    cos_cone = np.sqrt(1 - (radius / dist) ** 2)
+    assert (cos_angle >= cos_cone - 1e-12).all()
+    # The near side: never farther than the tangent distance.
+    assert (np.linalg.norm(to_point, axis=-1) <= np.sqrt(dist**2 - radius**2) + 1e-9).all()

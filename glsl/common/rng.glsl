@@ -14,11 +14,4 @@ uvec4 pcg4d(uvec4 v) {
 // Top 24 bits -> [0, 1): exactly representable in float32.
 vec3 unit_floats(uvec4 h) { return vec3(h.xyz >> 8u) * (1.0 / 16777216.0); }
 
-// Sampler `volume` (the thesis's rule): a point uniformly inside the light's ball.
-vec3 sample_ball(vec3 u, vec3 centre, float radius) {
-    float z = 1.0 - 2.0 * u.y;
-    float s = sqrt(max(0.0, 1.0 - z * z));
-    float phi = 6.283185307179586 * u.z;
-    return centre + (radius * pow(u.x, 1.0 / 3.0)) * vec3(s * cos(phi), s * sin(phi), z);
-}
 #endif

@@ -28,6 +28,10 @@ extern "C" {
 #define HVK_PRIMARY_RASTER 0u
 #define HVK_PRIMARY_RAY 1u
 
+#define HVK_SAMPLER_VOLUME 0u  /* uniform in the light's ball (the thesis's rule; biased) */
+#define HVK_SAMPLER_SURFACE 1u /* uniform on the whole sphere (biased) */
+#define HVK_SAMPLER_CONE 2u    /* uniform in the cone the light subtends (unbiased) */
+
 #define HVK_FETCH_STORAGE 0u /* storage buffer */
 #define HVK_FETCH_TEXEL 1u   /* uniform texel buffer (RGBA32F samplerBuffer) */
 
@@ -71,6 +75,7 @@ typedef struct hvk_config {
     uint32_t bvh_node_fetch; /* HVK_FETCH_*: where --accel bvh reads its nodes from */
     uint32_t shadow_group_x; /* shadow-pass workgroup shape; 0 x 0 means the default 8 x 8 */
     uint32_t shadow_group_y;
+    uint32_t sampler; /* HVK_SAMPLER_*: where shadow rays end on the light */
     float eye[3], target[3], up[3];
     float fov_y_deg, z_near, z_far;
     float light_center[3], light_radius;
