@@ -76,8 +76,8 @@ def run_case(
     accel: str,
     spec: SweepSpec,
     upload_ms: float,
-    stamp: dict[str, str],
 ) -> dict[str, object]:
+    """The measured half of a row: one configuration configured, warmed up, timed and counted."""
     cfg = frame_config(
         scene,
         width,
@@ -103,24 +103,11 @@ def run_case(
     applied = [s for s in cfg.skips if s != "enclosure" or stats.enclosure_skip_applied]
     frame_ms = float(np.median(t.wall_ms))
     shadow_ms = float(np.median(t.shadow_ms))
-    dev: DeviceInfo = renderer.device
     return {
-        "device": dev.name,
-        "driver": dev.driver,
-        "width": width,
-        "height": height,
-        "step": step,
-        "scene": scene.name,
-        "triangles": scene.triangle_count,
-        "accel": accel,
         "skips": "+".join(sorted(applied)) or "-",
         # A pixel whose loops the driver cut short has a wrong shadow factor: the row is invalid.
         "status": "ok" if counts.truncated_pixels == 0 else "truncated",
         "truncated_pixels": counts.truncated_pixels,
-        "primary": spec.primary,
-        "sampler": spec.sampler,
-        "spp": spec.spp,
-        "seed": spec.seed,
         "frames": spec.frames,
         "warmup": spec.warmup,
         "fps": 1000.0 / frame_ms,
@@ -143,7 +130,28 @@ def run_case(
         "bvh_nodes": stats.bvh_nodes if accel == "bvh" else "",
         "bvh_depth": stats.bvh_depth if accel == "bvh" else "",
         "device_peak_mib": stats.device_peak_bytes / 2**20,
-        **stamp,
+    }
+
+
+def case_identity(
+    device: DeviceInfo, scene: Scene, *, step: int, width: int, height: int, accel: str, requested: str,
+    spec: SweepSpec,
+) -> dict[str, object]:  # fmt: skip
+    """The half of a row that says what was run, shared by measured and refused rows."""
+    return {
+        "device": device.name,
+        "driver": device.driver,
+        "width": width,
+        "height": height,
+        "step": step,
+        "scene": scene.name,
+        "triangles": scene.triangle_count,
+        "accel": accel,
+        "accel_requested": requested,
+        "primary": spec.primary,
+        "sampler": spec.sampler,
+        "spp": spec.spp,
+        "seed": spec.seed,
     }
 
 
@@ -167,26 +175,24 @@ def run_sweep(
             for requested in spec.accels:
                 accel = requested
                 if requested == "auto":
-                    accel, reason = choose_accel(scene, width, height, spp=spec.spp, frames=spec.warmup + spec.frames,
-                                                 loop_cap=renderer.device.loop_iteration_cap)  # fmt: skip
+                    accel, note = choose_accel(scene, width, height, spp=spec.spp, frames=spec.warmup + spec.frames,
+                                               loop_cap=renderer.device.loop_iteration_cap)  # fmt: skip
                     if on_choice:
-                        on_choice(f"auto: {scene.name} {width}x{height} -> {accel} ({reason})")
+                        on_choice(note)
                 if on_case:
                     on_case(f"{scene.name} {width}x{height} {accel}")
+                identity = case_identity(renderer.device, scene, step=step, width=width, height=height,
+                                         accel=accel, requested=requested, spec=spec)  # fmt: skip
                 try:
-                    row = run_case(renderer, scene, step=step, width=width, height=height, accel=accel, spec=spec,
-                                   upload_ms=upload_ms, stamp=stamp)  # fmt: skip
-                    rows.append({**row, "accel_requested": requested})
+                    measured = run_case(renderer, scene, step=step, width=width, height=height, accel=accel,
+                                        spec=spec, upload_ms=upload_ms)  # fmt: skip
                 except NativeError as e:
                     if e.status != HVK_ERROR_UNSUPPORTED:
                         raise
                     # Beyond what this device can run correctly (e.g. lavapipe's loop cap): a
                     # row that says so, with no figures, rather than a wrong one or none.
-                    rows.append({"device": renderer.device.name, "driver": renderer.device.driver, "width": width,
-                                 "height": height, "step": step, "scene": scene.name,
-                                 "triangles": scene.triangle_count, "accel": accel,
-                                 "accel_requested": requested, "primary": spec.primary,
-                                 "spp": spec.spp, "seed": spec.seed, "status": f"refused: {e}", **stamp})  # fmt: skip
+                    measured = {"status": f"refused: {e}"}
+                rows.append({**identity, **measured, **stamp})
                 if on_done:
                     on_done()
     return rows

@@ -257,10 +257,10 @@ def cmd_render(args: argparse.Namespace) -> int:
     with _open_renderer(args.device) as r:
         _check_resolutions(r, [args.res])
         if args.accel == "auto":
-            args.accel, reason = choose_accel(
+            args.accel, note = choose_accel(
                 scene, width, height, spp=args.spp, frames=1, loop_cap=r.device.loop_iteration_cap
             )
-            print(f"hybridvk: auto: {scene.name} {width}x{height} -> {args.accel} ({reason})", file=sys.stderr)
+            print(f"hybridvk: {note}", file=sys.stderr)
         upload(r, scene)
         r.configure(frame_config(scene, width, height, spp=args.spp, accel=args.accel, primary=args.primary,
                                  seed=args.seed, skips=args.skips, sampler=args.sampler))  # fmt: skip

@@ -46,8 +46,11 @@ def predicted_ms(scene: Scene, width: int, height: int, *, spp: int, frames: int
 
 
 def choose_accel(scene: Scene, width: int, height: int, *, spp: int, frames: int, loop_cap: int) -> tuple[str, str]:
-    """(chosen mode, a one-line reason listing every prediction)."""
+    """(chosen mode, the one-line note that reports it with every prediction)."""
     costs = predicted_ms(scene, width, height, spp=spp, frames=frames, loop_cap=loop_cap)
     mode = min(costs, key=lambda m: costs[m])
     listed = ", ".join(f"{m} {ms:.4g} ms" for m, ms in sorted(costs.items(), key=lambda kv: kv[1]))
-    return mode, f"predicted shadow time over {frames} frame(s): {listed}"
+    return (
+        mode,
+        f"auto: {scene.name} {width}x{height} -> {mode} (predicted shadow time over {frames} frame(s): {listed})",
+    )

@@ -208,6 +208,7 @@ def test_bench_marks_a_refused_configuration(tmp_path: Path) -> None:
     p, table = bench(tmp_path, ["--res", "16x12", "--steps", "8", "--accel", "none", "--frames", "1", "--warmup", "0"])
     rows = {r["step"]: r for r in table}
     assert all(rows[str(k)]["status"] == "ok" for k in range(1, 8))
+    assert rows["8"]["sampler"] == "volume" and rows["8"]["accel_requested"] == "none"  # the same identity columns
     assert rows["8"]["status"].startswith("refused: ") and "65535" in rows["8"]["status"] and rows["8"]["fps"] == ""
     warnings = [ln for ln in p.stderr.splitlines() if ln.startswith("hybridvk: warning:")]
     assert len(warnings) == 1 and "step 8 none: refused" in warnings[0]

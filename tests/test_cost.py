@@ -42,10 +42,10 @@ def test_loop_cap_excludes_brute_force() -> None:
 @pytest.mark.parametrize("step", [1, 4, 9])
 def test_choice_is_the_cheapest(step: int) -> None:
     scene = thesis_scene(step)
-    mode, reason = choose_accel(scene, 320, 240, spp=3, frames=20, loop_cap=CAP)
+    mode, note = choose_accel(scene, 320, 240, spp=3, frames=20, loop_cap=CAP)
     costs = predicted_ms(scene, 320, 240, spp=3, frames=20, loop_cap=CAP)
     assert mode == min(costs, key=lambda m: costs[m])
-    assert all(m in reason for m in costs)
+    assert all(m in note for m in costs) and f"-> {mode} (" in note
     # On lavapipe even the 36-triangle scene wants the BVH: measured 2.3x the cull at step 1.
     assert mode == "bvh"
 
