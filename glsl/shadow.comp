@@ -1,7 +1,7 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Shadow pass: SPP rays per pixel from the surface point to random points in the light's ball;
-// the shadow factor is the fraction blocked. Reads the G-buffer and triangle positions only.
+// Shadow pass: SPP rays per pixel from the surface point to points on the light drawn by SAMPLER
+// (samplers.glsl); the shadow factor is the fraction blocked. Reads the G-buffer and triangle positions only.
 // Workgroup shape from the host (hvk_config.shadow_group_*, default 8x8). Measured on lavapipe
 // (results/shadow-group.csv, interleaved A/B): 16x4, 32x2, 16x16 and 8x1 are all within 6 % of
 // 8x8 at steps 5, 8 and 10, so the shape stays 8x8: a multiple of the 8-lane SIMD width.
@@ -10,7 +10,6 @@ layout(constant_id = 0) const uint SPP = 3u;
 layout(constant_id = 1) const uint ACCEL = 0u;
 layout(constant_id = 2) const bool COUNT_TESTS = false;  // per-pixel triangle-test counts
 layout(constant_id = 3) const bool SKIP_HORIZON = false;  // HVK_SKIP_HORIZON
-layout(constant_id = 4) const bool SKIP_ENCLOSURE = false;  // HVK_SKIP_ENCLOSURE
 layout(constant_id = 5) const uint NODE_FETCH = 0u;  // HVK_FETCH_*
 layout(constant_id = 8) const uint SAMPLER = 0u;  // HVK_SAMPLER_*, see samplers.glsl
 #include "bindings.glsl"
@@ -46,7 +45,8 @@ void main() {
             vec3 d = light_sample(u, o, frame.light.xyz, frame.light.w) - o;
             float tmax = 1.0;  // the segment ends at its light point
             uint hit;
-            if (trace(o, d, true, SKIP_ENCLOSURE, tmax, hit, tests)) blocked += 1.0;
+            // HVK_SKIP_ENCLOSURE: frame.counts.y is 0 unless the host proved the skip exact.
+            if (trace(o, d, true, true, tmax, hit, tests)) blocked += 1.0;
         }
         if (COUNT_TESTS && s < SPP) g_truncated = true;
         blocked /= float(SPP);

@@ -28,8 +28,8 @@ uint32_t shadow_group_x(const hvk_config& c) { return c.shadow_group_x == 0 ? kL
 uint32_t shadow_group_y(const hvk_config& c) { return c.shadow_group_y == 0 ? kLocalSize : c.shadow_group_y; }
 
 // Specialization constant ids, as declared in shadow.comp / primary.comp.
-constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2, kSpecSkipHorizon = 3, kSpecSkipEnclosure = 4,
-                   kSpecNodeFetch = 5, kSpecGroupX = 6, kSpecGroupY = 7, kSpecSampler = 8;
+constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2, kSpecSkipHorizon = 3, kSpecNodeFetch = 5,
+                   kSpecGroupX = 6, kSpecGroupY = 7, kSpecSampler = 8;
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -260,7 +260,6 @@ std::vector<Specialization> shadow_constants(const FrameResources& f, bool count
             {kSpecAccel, f.cfg.accel},
             {kSpecCountTests, count_tests ? 1u : 0u},
             {kSpecSkipHorizon, (f.cfg.skips & HVK_SKIP_HORIZON) ? 1u : 0u},
-            {kSpecSkipEnclosure, f.skip_enclosure ? 1u : 0u},
             {kSpecNodeFetch, f.cfg.bvh_node_fetch},
             {kSpecGroupX, shadow_group_x(f.cfg)},
             {kSpecGroupY, shadow_group_y(f.cfg)},
