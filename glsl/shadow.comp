@@ -12,6 +12,9 @@ layout(constant_id = 2) const bool COUNT_TESTS = false;  // per-pixel triangle-t
 layout(constant_id = 3) const bool SKIP_HORIZON = false;  // HVK_SKIP_HORIZON
 layout(constant_id = 5) const uint NODE_FETCH = 0u;  // HVK_FETCH_*
 layout(constant_id = 8) const uint SAMPLER = 0u;  // HVK_SAMPLER_*, see samplers.glsl
+layout(constant_id = 11) const uint STRATA_X = 1u;  // SAMPLER_STRATIFIED: strata columns, divides SPP
+// Adaptive sampling: cast ADAPTIVE rays first and stop there when they all agree (0: off).
+layout(constant_id = 12) const uint ADAPTIVE = 0u;
 #include "bindings.glsl"
 #include "rng.glsl"
 #include "samplers.glsl"
@@ -28,6 +31,7 @@ void main() {
     uint tests = 0u;
     float blocked = 0.0;
     bool horizon = false;  // answered by the horizon skip, without rays
+    bool stopped = false;  // adaptive sampling stopped after its first round
     vec3 n = imageLoad(g_normal, ip).xyz;
     if (pos.w == 0.0) {
         // no surface, no rays: factor 0
@@ -41,20 +45,24 @@ void main() {
         vec3 o = pos.xyz + frame.ray.x * n;
         uint s;
         for (s = 0u; s < SPP; ++s) {
-            vec3 u = unit_floats(pcg4d(uvec4(px, s, frame.dims.z)));
-            vec3 d = light_sample(u, o, frame.light.xyz, frame.light.w) - o;
+            if (ADAPTIVE > 0u && s == ADAPTIVE && (blocked == 0.0 || blocked == float(ADAPTIVE))) {
+                stopped = true;  // the first round agrees: no more rays (this can miss thin penumbrae)
+                break;
+            }
+            vec3 d = light_point(px, s, frame.dims.z, o, frame.light.xyz, frame.light.w) - o;
             float tmax = 1.0;  // the segment ends at its light point
             uint hit;
             // HVK_SKIP_ENCLOSURE: frame.counts.y is 0 unless the host proved the skip exact.
             if (trace(o, d, true, true, tmax, hit, tests)) blocked += 1.0;
         }
-        if (COUNT_TESTS && s < SPP) g_truncated = true;
-        blocked /= float(SPP);
+        if (COUNT_TESTS && s < SPP && !stopped) g_truncated = true;
+        blocked /= float(stopped ? ADAPTIVE : SPP);
     }
     imageStore(shadow_factor, ip, vec4(blocked));
     // Counting variant: bit 31 flags a pixel whose loops were cut short (see trace.glsl), bit 30
-    // one the horizon skip answered without rays; the low 30 bits count triangle tests.
+    // one the horizon skip answered without rays, bit 29 one adaptive sampling stopped after
+    // ADAPTIVE rays; the low 29 bits count triangle tests.
     if (COUNT_TESTS)
-        test_count[px.y * frame.dims.x + px.x] =
-            min(tests, 0x3fffffffu) | (g_truncated ? 0x80000000u : 0u) | (horizon ? 0x40000000u : 0u);
+        test_count[px.y * frame.dims.x + px.x] = min(tests, 0x1fffffffu) | (g_truncated ? 0x80000000u : 0u) |
+                                                 (horizon ? 0x40000000u : 0u) | (stopped ? 0x20000000u : 0u);
 }

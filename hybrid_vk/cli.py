@@ -1,4 +1,4 @@
-"""The `hybridvk` command: bench, render, scene, info.
+"""The `hybridvk` command: bench, render, accuracy, scene, info.
 
 Bad input is a one-line error on stderr and exit code 2; runtime failures exit 1. Only tables
 and summaries go to stdout; progress goes to stderr, and only to a terminal.
@@ -11,14 +11,15 @@ import os
 import re
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import asdict
 from pathlib import Path
 from typing import NoReturn
 
 import numpy as np
 import numpy.typing as npt
 
-from . import __version__
-from .bench import SweepSpec, run_sweep, utc_now
+from . import __version__, accuracy, accuracy_plots, metrics
+from .bench import SweepSpec, run_sweep, source_commit, utc_now
 from .cost import choose_accel
 from .native import (
     ACCEL_MODES,
@@ -114,6 +115,37 @@ def choices(allowed: Sequence[str], what: str) -> Callable[[str], list[str]]:
     return parse
 
 
+def spp_list(text: str) -> list[int]:
+    """'1,2,4' or a geometric run '1,2,4,...,256' (the ratio of the two values before '...')."""
+    parts = [p.strip() for p in text.split(",")]
+    if "..." in parts:
+        i = parts.index("...")
+        if i < 2 or i != len(parts) - 2:
+            raise UsageError(f"--spp {text!r}: write a geometric run as a,b,...,z")
+        head = [int_in(1, MAX_SPP, "--spp")(p) for p in parts[:i]]
+        end = int_in(1, MAX_SPP, "--spp")(parts[-1])
+        ratio = head[-1] // head[-2]
+        if ratio < 2 or head[-2] * ratio != head[-1]:
+            raise UsageError(f"--spp {text!r}: the values before '...' must grow by an integer ratio >= 2")
+        values = head
+        while values[-1] * ratio <= end:
+            values.append(values[-1] * ratio)
+        if values[-1] != end:
+            raise UsageError(f"--spp {text!r}: {end} is not in the run {head[-2]}, {head[-1]}, ...")
+    else:
+        values = [int_in(1, MAX_SPP, "--spp")(p) for p in parts]
+    if sorted(set(values)) != values:
+        raise UsageError(f"--spp {text!r}: values must increase")
+    return values
+
+
+def int_list(lo: int, hi: int, what: str) -> Callable[[str], list[int]]:
+    def parse(text: str) -> list[int]:
+        return [int_in(lo, hi, what)(p.strip()) for p in text.split(",")]
+
+    return parse
+
+
 def skips(text: str) -> tuple[str, ...] | None:
     if text == "auto":
         return None
@@ -130,9 +162,12 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--primary", choices=list(PRIMARY_MODES), default="raster",
                    help="primary visibility: raster pass or primary rays in compute")  # fmt: skip
     p.add_argument("--mesh", type=Path, help="place this mesh (OBJ, PLY, STL, GLB) in the room instead of the boxes")
-    p.add_argument("--sampler", choices=list(SAMPLERS), default="volume",
-                   help="where shadow rays end: volume (in the ball, the thesis's rule), surface, or cone "
-                   "(uniform over the light's cone: unbiased)")  # fmt: skip
+    p.add_argument("--sampler", choices=list(SAMPLERS), default="cone",
+                   help="where shadow rays end (default cone): cone, stratified, sobol (over the light's "
+                   "cone: unbiased); volume (in the ball), surface, thesis (one shared 1024-point table): "
+                   "biased")  # fmt: skip
+    p.add_argument("--adaptive", type=int_in(0, MAX_SPP - 1, "--adaptive"), default=0, metavar="N",
+                   help="cast N rays first and the rest only where they disagree (0: off; N < --spp)")  # fmt: skip
     p.add_argument("--skips", type=skips, default=None, help="work skips: 'auto' (bvh: enclosure,horizon; none and "
                    "spheres: none, as the thesis), 'none', or a list of enclosure,horizon")  # fmt: skip
 
@@ -163,6 +198,28 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--shadow-out", type=Path, help="shadow factor, float32 HxW .npy")
     r.add_argument("--gbuffer-out", type=Path, help="G-buffer .npz: position, normal (HxWx3), hit (HxW)")
     _add_common(r)
+
+    a = sub.add_parser("accuracy", help="sweep samplers x spp x adaptive against a converged reference; "
+                       "write CSV, plots, equal-error and equal-time tables")  # fmt: skip
+    a.add_argument("--res", type=resolution, default=(320, 240), help="WxH (default 320x240)")
+    a.add_argument("--step", type=int_in(1, MAX_STEP, "--step"), default=4, help="thesis scene step (default 4)")
+    a.add_argument("--mesh", type=Path, help="place this mesh in the room instead of the boxes")
+    a.add_argument("--spp", type=spp_list, default=[1, 2, 4, 8, 16, 32, 64, 128, 256],
+                   help="rays per pixel: a list, or a run such as 1,2,4,...,256 (the default)")  # fmt: skip
+    a.add_argument("--sampler", type=choices([*SAMPLERS, "all"], "--sampler"), default=["all"],
+                   help="samplers, comma-separated, or 'all' (the default)")  # fmt: skip
+    a.add_argument("--adaptive", type=int_list(0, MAX_SPP - 1, "--adaptive"), default=[0, 4],
+                   help="adaptive first rounds to sweep, 0 = off (default 0,4; skipped where not below "
+                   "spp)")  # fmt: skip
+    a.add_argument("--seeds", type=int_in(2, 64, "--seeds"), default=4,
+                   help="independent seeds per configuration, for error statistics (default 4)")  # fmt: skip
+    a.add_argument("--frames", type=int_in(1, 1000, "--frames"), default=3, help="timed frames (default 3)")
+    a.add_argument("--accel", choices=list(ACCEL_MODES), default="bvh", help="acceleration mode (default bvh)")
+    a.add_argument("--reference-samples", type=int_in(64, 1 << 20, "--reference-samples"), default=4096,
+                   help="converged reference: cone samples per pixel per scramble (default 4096)")  # fmt: skip
+    a.add_argument("--no-cache", action="store_true", help="recompute the reference even if cached")
+    a.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
+    a.add_argument("--device", help="device index or name substring")
 
     s = sub.add_parser("scene", help="build a scene and export it")
     s.add_argument("--step", type=int_in(1, MAX_STEP, "--step"), default=1)
@@ -202,6 +259,11 @@ def _check_out_suffix(path: Path | None, suffix: str, flag: str) -> None:
         raise UsageError(f"{flag} {str(path)!r} must end in {suffix}")
 
 
+def _check_adaptive(adaptive: int, spp: int) -> None:
+    if adaptive and adaptive >= spp:
+        raise UsageError(f"--adaptive {adaptive} must be below --spp {spp} (or 0 for off)")
+
+
 def _scene_factory(mesh: Path | None, step: int, seed: int) -> Callable[[], Scene]:
     if mesh is not None:
         return lambda: mesh_scene(mesh)
@@ -209,9 +271,10 @@ def _scene_factory(mesh: Path | None, step: int, seed: int) -> Callable[[], Scen
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    _check_adaptive(args.adaptive, args.spp)
     spec = SweepSpec(resolutions=args.res, accels=args.accel, primary=args.primary, spp=args.spp,
                      frames=args.frames, warmup=args.warmup, seed=args.seed, skips=args.skips,
-                     sampler=args.sampler)  # fmt: skip
+                     sampler=args.sampler, adaptive=args.adaptive)  # fmt: skip
     if args.mesh is not None:
         mesh = mesh_scene(args.mesh)  # fails on a bad mesh before any device work
         scenes = [(0, lambda: mesh)]
@@ -249,6 +312,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
+    _check_adaptive(args.adaptive, args.spp)
     _check_out_suffix(args.out, ".png", "--out")
     _check_out_suffix(args.shadow_out, ".npy", "--shadow-out")
     _check_out_suffix(args.gbuffer_out, ".npz", "--gbuffer-out")
@@ -263,7 +327,8 @@ def cmd_render(args: argparse.Namespace) -> int:
             print(f"hybridvk: {note}", file=sys.stderr)
         upload(r, scene)
         r.configure(frame_config(scene, width, height, spp=args.spp, accel=args.accel, primary=args.primary,
-                                 seed=args.seed, skips=args.skips, sampler=args.sampler))  # fmt: skip
+                                 seed=args.seed, skips=args.skips, sampler=args.sampler,
+                                 adaptive=args.adaptive))  # fmt: skip
         t = r.render(1)
         shadow = r.read_shadow()
         position, normal = r.read_gbuffer()
@@ -283,6 +348,55 @@ def cmd_render(args: argparse.Namespace) -> int:
         atomic_write(args.gbuffer_out, lambda tmp: _save_gbuffer(tmp, position[..., :3], normal[..., :3], hit))
     print(f"{scene.name} {width}x{height} {args.accel} {args.primary} spp {args.spp}: {t.wall_ms[0]:.1f} ms, "
           f"mean shadow factor {float(shadow.mean()):.4f}")  # fmt: skip
+    return 0
+
+
+def cmd_accuracy(args: argparse.Namespace) -> int:
+    from .converged import converged_reference
+
+    samplers = list(SAMPLERS) if "all" in args.sampler else list(dict.fromkeys(args.sampler))
+    width, height = args.res
+    spec = accuracy.AccuracySpec(width=width, height=height, spps=args.spp, samplers=samplers, adaptives=args.adaptive,
+                        seeds=args.seeds, frames=args.frames, accel=args.accel)  # fmt: skip
+    scene = _scene_factory(args.mesh, args.step, 1)()
+    with _open_renderer(args.device) as r:
+        _check_resolutions(r, [args.res])
+        upload(r, scene)
+        surface = accuracy.render_surface(r, scene, spec)
+        ref = converged_reference(scene, surface.position, surface.normal, samples=args.reference_samples,
+                                  cache_dir=None if not args.no_cache else False)  # fmt: skip
+        print(f"hybridvk: reference: {ref.samples} cone samples per pixel, estimated RMS error "
+              f"{ref.error_rms:.2e}, {ref.exact_pixels} pixels exact, "
+              f"{'from cache' if ref.cached else f'{ref.seconds:.1f} s'}", file=sys.stderr)  # fmt: skip
+        progress = Progress(len(accuracy.cases(spec)))
+        try:
+            rows, images = accuracy.run_accuracy(r, scene, spec, surface=surface, reference=ref.factor,
+                                        on_case=progress.step, on_done=progress.advance)  # fmt: skip
+        finally:
+            progress.close()
+        _validation_clean(r)
+        device = r.device
+    stamp = utc_now()
+    provenance = {"device": device.name, "driver": device.driver, "width": width, "height": height,
+                  "step": 0 if args.mesh else args.step, "scene": scene.name, "triangles": scene.triangle_count,
+                  "accel": args.accel, "reference_samples": ref.samples, "reference_error_rms": ref.error_rms,
+                  "penumbra_pixels": int(metrics.penumbra(ref.factor).sum()), "commit": source_commit(),
+                  "date": stamp}  # fmt: skip
+    base = args.out / f"accuracy-{stamp.replace(':', '').replace('-', '')}"
+    write_csv([provenance | asdict(row) for row in rows], base.with_suffix(".csv"), accuracy.ACCURACY_COLUMNS)
+    title = (f"hybridvk accuracy: {scene.name} {width}x{height}, {args.accel}, {args.seeds} seeds; "
+             f"{device.name} ({device.driver}), commit {provenance['commit']}")  # fmt: skip
+    budgets = accuracy.time_budgets(rows)
+    figures = accuracy_plots.write_figures(rows, images, ref.factor, base, budget=budgets[len(budgets) // 2],
+                                           title=title)  # fmt: skip
+    print(accuracy.equal_error_table(rows))
+    print()
+    print(accuracy.equal_time_table(rows, budgets))
+    print()
+    print("convergence: fitted slope of log(penumbra RMSE) vs log(spp)")
+    for (sampler, adaptive), slope in accuracy.convergence_slopes(rows).items():
+        print(f"      {sampler:<11}{' adaptive ' + str(adaptive) if adaptive else '':<12} {slope:+.3f}")
+    print(f"\nwrote {base}.csv, " + ", ".join(str(f) for f in figures), file=sys.stderr)
     return 0
 
 
@@ -332,7 +446,7 @@ def _validation_clean(r: Renderer) -> None:
         raise NativeError(1, f"{count} Vulkan validation message(s); first: {first.splitlines()[0] if first else ''}")
 
 
-VERBS = {"bench": cmd_bench, "render": cmd_render, "scene": cmd_scene, "info": cmd_info}
+VERBS = {"bench": cmd_bench, "render": cmd_render, "accuracy": cmd_accuracy, "scene": cmd_scene, "info": cmd_info}
 
 
 def _attach_dash_values(argv: Sequence[str]) -> list[str]:

@@ -24,7 +24,8 @@ HVK_ERROR_UNSUPPORTED = 4
 ACCEL_MODES = {"none": 0, "spheres": 1, "bvh": 2}
 SKIPS = {"enclosure": 1, "horizon": 2}  # HVK_SKIP_*: work that provably cannot change the answer
 NODE_FETCH = {"storage": 0, "texel": 1}  # HVK_FETCH_*: where --accel bvh reads its nodes
-SAMPLERS = {"volume": 0, "surface": 1, "cone": 2}  # HVK_SAMPLER_*: where shadow rays end
+# HVK_SAMPLER_*: where shadow rays end on the light (glsl/common/samplers.glsl)
+SAMPLERS = {"volume": 0, "surface": 1, "cone": 2, "thesis": 3, "stratified": 4, "sobol": 5}
 PRIMARY_MODES = {"raster": 0, "ray": 1}
 DEVICE_TYPES = {0: "other", 1: "integrated-gpu", 2: "discrete-gpu", 3: "virtual-gpu", 4: "cpu"}
 
@@ -74,6 +75,7 @@ class _Config(ctypes.Structure):
         ("shadow_group_x", ctypes.c_uint32),
         ("shadow_group_y", ctypes.c_uint32),
         ("sampler", ctypes.c_uint32),
+        ("adaptive", ctypes.c_uint32),
         ("eye", ctypes.c_float * 3),
         ("target", ctypes.c_float * 3),
         ("up", ctypes.c_float * 3),
@@ -111,6 +113,7 @@ class _BvhInfo(ctypes.Structure):
         ("leaf_count", ctypes.c_uint32),
         ("depth", ctypes.c_uint32),
         ("max_depth", ctypes.c_uint32),
+        ("triangle_count", ctypes.c_uint32),
         ("build_ms", ctypes.c_double),
     ]
 
@@ -170,7 +173,8 @@ class FrameConfig:
     skips: tuple[str, ...] = ()
     bvh_node_fetch: str = "texel"  # measured faster on lavapipe: see native/layouts.hpp (BvhNode)
     shadow_group: tuple[int, int] = (0, 0)  # shadow-pass workgroup shape; (0, 0): the native default
-    sampler: str = "volume"
+    sampler: str = "cone"
+    adaptive: int = 0  # 0: off; else rays cast first, more only where they disagree (must be < spp)
     ambient: float = 0.15
     diffuse: float = 0.75
     specular: float = 0.25
@@ -222,6 +226,7 @@ def _load() -> ctypes.CDLL:
         "hvk_count_tests": ([vp, _U64P, _U64P, _U64P, _U64P], c_int),
         "hvk_read_shadow": ([vp, _F32P], c_int),
         "hvk_read_gbuffer": ([vp, _F32P, _F32P], c_int),
+        "hvk_read_shading": ([vp, _F32P, _F32P], c_int),
         "hvk_read_final": ([vp, ctypes.POINTER(ctypes.c_uint8)], c_int),
     }
     for name, (argtypes, restype) in signatures.items():
@@ -313,7 +318,8 @@ class SceneStats:
 @dataclass(frozen=True)
 class BvhArrays:
     """A BVH as the device gets it: nodes (N, 4, 4) float32 in the BvhNode layout, the same bits
-    as uint32 (child references and counts live in the w lanes), and the leaf order."""
+    as uint32 (child references and counts live in the w lanes), and the leaf order: each distinct
+    triangle once (exact duplicates of a lower-numbered triangle are left out)."""
 
     nodes: npt.NDArray[np.float32]
     node_bits: npt.NDArray[np.uint32]
@@ -331,7 +337,7 @@ def build_bvh(triangles: npt.NDArray[np.float32]) -> BvhArrays:
     info = _BvhInfo()
     _check(lib.hvk_bvh_build(_ptr(tris, ctypes.c_float), len(tris), None, 0, None, ctypes.byref(info)))
     nodes = np.empty((info.node_count, 4, 4), dtype=np.float32)
-    order = np.empty(len(tris), dtype=np.uint32)
+    order = np.empty(info.triangle_count, dtype=np.uint32)
     _check(
         lib.hvk_bvh_build(
             _ptr(tris, ctypes.c_float), len(tris), _ptr(nodes, ctypes.c_float), len(nodes),
@@ -447,6 +453,9 @@ class Renderer:
         if cfg.sampler not in SAMPLERS:
             raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown sampler {cfg.sampler!r}")
         c.sampler = SAMPLERS[cfg.sampler]
+        if not 0 <= cfg.adaptive <= 0xFFFFFFFF:
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"adaptive must be >= 0, got {cfg.adaptive}")
+        c.adaptive = cfg.adaptive
         c.accel, c.primary = ACCEL_MODES[cfg.accel], PRIMARY_MODES[cfg.primary]
         c.eye[:], c.target[:], c.up[:] = cfg.eye, cfg.target, cfg.up
         c.fov_y_deg, c.z_near, c.z_far = cfg.fov_y_deg, cfg.z_near, cfg.z_far
@@ -495,6 +504,14 @@ class Renderer:
         nrm = np.empty((cfg.height, cfg.width, 4), dtype=np.float32)
         _check(self._lib.hvk_read_gbuffer(self._h, _ptr(pos, ctypes.c_float), _ptr(nrm, ctypes.c_float)))
         return pos, nrm
+
+    def read_shading(self) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+        """(phong, ambient), each (H, W, 4): the composite's lit and shadowed colours."""
+        cfg = self.config
+        phong = np.empty((cfg.height, cfg.width, 4), dtype=np.float32)
+        ambient = np.empty((cfg.height, cfg.width, 4), dtype=np.float32)
+        _check(self._lib.hvk_read_shading(self._h, _ptr(phong, ctypes.c_float), _ptr(ambient, ctypes.c_float)))
+        return phong, ambient
 
     def read_final(self) -> npt.NDArray[np.uint8]:
         cfg = self.config

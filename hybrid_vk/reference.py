@@ -92,12 +92,9 @@ def surface_samples(width: int, height: int, spp: int, seed: int, *, center: npt
     return points
 
 
-def cone_samples(
-    origins: npt.ArrayLike, width: int, height: int, spp: int, seed: int, *, center: npt.ArrayLike, radius: float
-) -> F64:
-    """(H, W, spp, 3) points of sampler ``cone`` for per-pixel origins (H, W, 3): a direction uniform
-    in the cone the light subtends, ended at its first meeting with the sphere (samplers.glsl)."""
-    ux, uy, _ = _uniforms(width, height, spp, seed)
+def _cone_points(origins: npt.ArrayLike, ux: F64, uy: F64, ball: F64, *, center: npt.ArrayLike, radius: float) -> F64:
+    """(H, W, spp, 3) points of samplers.glsl's sample_cone for per-pixel origins (H, W, 3) and
+    cone coordinates (ux, uy), each (H, W, spp); `ball` stands in from inside the light."""
     o = np.asarray(origins, dtype=np.float64)[:, :, None, :]
     c = np.asarray(center, dtype=np.float64)
     r = float(radius)
@@ -120,12 +117,112 @@ def cone_samples(
     direction = (sin_t * np.cos(phi))[..., None] * t1 + (sin_t * np.sin(phi))[..., None] * t2 + cos_t[..., None] * w
     t = d * cos_t - np.sqrt(np.maximum(0.0, r * r - d2 * sin_t * sin_t))
     points: F64 = o + t[..., None] * direction
-    ball = volume_samples(width, height, spp, seed, center=center, radius=radius)
     out: F64 = np.where(inside[..., None], ball, points)  # no cone from inside the light
     return out
 
 
-SAMPLERS = ("volume", "surface", "cone")
+def cone_samples(
+    origins: npt.ArrayLike, width: int, height: int, spp: int, seed: int, *, center: npt.ArrayLike, radius: float
+) -> F64:
+    """(H, W, spp, 3) points of sampler ``cone``: a direction uniform in the cone the light subtends,
+    ended at its first meeting with the sphere (samplers.glsl)."""
+    ux, uy, _ = _uniforms(width, height, spp, seed)
+    ball = volume_samples(width, height, spp, seed, center=center, radius=radius)
+    return _cone_points(origins, ux, uy, ball, center=center, radius=radius)
+
+
+def strata_x(spp: int) -> int:
+    """Columns of the stratified grid: the largest divisor of spp not above its square root (passes.cpp)."""
+    return max(d for d in range(1, int(np.sqrt(spp)) + 2) if d * d <= spp and spp % d == 0)
+
+
+def stratified_samples(
+    origins: npt.ArrayLike, width: int, height: int, spp: int, seed: int, *, center: npt.ArrayLike, radius: float
+) -> F64:
+    """(H, W, spp, 3) points of sampler ``stratified``: sample s jittered inside stratum
+    (s mod nx, s div nx) of an nx x (spp / nx) grid over the cone's coordinates."""
+    ux, uy, _ = _uniforms(width, height, spp, seed)
+    nx = strata_x(spp)
+    s = np.arange(spp)
+    cx = ((s % nx) + ux) / nx
+    cy = ((s // nx) + uy) / (spp // nx)
+    ball = volume_samples(width, height, spp, seed, center=center, radius=radius)
+    return _cone_points(origins, cx, cy, ball, center=center, radius=radius)
+
+
+def _reverse_bits(x: U32) -> U32:
+    """bitfieldReverse of GLSL on uint32 arrays."""
+    v = np.asarray(x, dtype=np.uint32)
+    for shift, mask in ((1, 0x55555555), (2, 0x33333333), (4, 0x0F0F0F0F), (8, 0x00FF00FF)):
+        m, k = np.uint32(mask), np.uint32(shift)
+        v = ((v >> k) & m) | ((v & m) << k)
+    out: U32 = (v >> np.uint32(16)) | (v << np.uint32(16))
+    return out
+
+
+def owen_scramble(x: npt.ArrayLike, seed: npt.ArrayLike) -> U32:
+    """samplers.glsl's owen_scramble (Burley 2020 with Vegdahl's permutation), on uint32 arrays."""
+    v = _reverse_bits(np.asarray(x, dtype=np.uint32))
+    sd = np.asarray(seed, dtype=np.uint32)
+    with np.errstate(over="ignore"):
+        v = v ^ (v * np.uint32(0x3D20ADEA))
+        v = v + sd
+        v = v * ((sd >> np.uint32(16)) | np.uint32(1))
+        v = v ^ (v * np.uint32(0x05526C56))
+        v = v ^ (v * np.uint32(0x53A22864))
+    return _reverse_bits(v)
+
+
+def sobol_dim1(index: npt.ArrayLike) -> U32:
+    """The second 2-D Sobol dimension (direction numbers v0 = 2^31, v(k+1) = vk ^ (vk >> 1))."""
+    s = np.asarray(index, dtype=np.uint32)
+    r = np.zeros_like(s)
+    v = 0x80000000
+    for k in range(16):
+        r = np.where((s >> np.uint32(k)) & np.uint32(1), r ^ np.uint32(v), r)
+        v ^= v >> 1
+    return r
+
+
+def sobol_samples(
+    origins: npt.ArrayLike, width: int, height: int, spp: int, seed: int, *, center: npt.ArrayLike, radius: float
+) -> F64:
+    """(H, W, spp, 3) points of sampler ``sobol``: 2-D Sobol points 0..spp-1 over the cone's
+    coordinates, Owen-scrambled per pixel and per dimension by pcg4d(x, y, 0x50b01, seed)."""
+    rows, cols = np.meshgrid(np.arange(height), np.arange(width), indexing="ij")
+    sx, sy, _, _ = pcg4d(cols, rows, 0x50B01, seed)
+    s = np.arange(spp, dtype=np.uint32)
+    x = owen_scramble(_reverse_bits(s)[None, None, :], sx[..., None])
+    y = owen_scramble(sobol_dim1(s)[None, None, :], sy[..., None])
+    cx, cy = ((v >> np.uint32(8)).astype(np.float64) * 2.0**-24 for v in (x, y))
+    ball = volume_samples(width, height, spp, seed, center=center, radius=radius)
+    return _cone_points(origins, cx, cy, ball, center=center, radius=radius)
+
+
+THESIS_TABLE = 1024
+
+
+def thesis_table(seed: int) -> F64:
+    """(1024, 3) the thesis's table: vectors uniform in [-1, 1]^3, scaled onto the unit sphere where
+    longer than 1, as samplers.glsl's thesis_point rebuilds them from the seed."""
+    hx, hy, hz, _ = pcg4d(np.arange(THESIS_TABLE), 0x7AB1E, 0, seed)
+    v = np.stack([(h >> np.uint32(8)).astype(np.float64) * 2.0**-24 for h in (hx, hy, hz)], axis=-1) * 2.0 - 1.0
+    length = np.sqrt((v * v).sum(axis=-1, keepdims=True))
+    table: F64 = np.where(length > 1.0, v / length, v)
+    return table
+
+
+def thesis_samples(width: int, height: int, spp: int, seed: int, *, center: npt.ArrayLike, radius: float) -> F64:
+    """(H, W, spp, 3) points of sampler ``thesis``: entry s mod 1024 of one table, for every pixel."""
+    entries = thesis_table(seed)[np.arange(spp) % THESIS_TABLE]
+    points: F64 = np.broadcast_to(
+        np.asarray(center, dtype=np.float64) + float(radius) * entries, (height, width, spp, 3)
+    ).copy()
+    return points
+
+
+SAMPLERS = ("cone", "stratified", "sobol", "volume", "surface", "thesis")
+UNBIASED_SAMPLERS = ("cone", "stratified", "sobol")  # estimate the true (cone) shadow factor
 
 
 def light_samples(
@@ -139,13 +236,16 @@ def light_samples(
     center: npt.ArrayLike,
     radius: float,
 ) -> F64:
-    """(H, W, spp, 3) end points of every shadow ray of `sampler` (samplers.glsl's light_sample)."""
-    if sampler == "cone":
-        return cone_samples(origins, width, height, spp, seed, center=center, radius=radius)
+    """(H, W, spp, 3) end points of every shadow ray of `sampler` (samplers.glsl's light_point)."""
+    on_cone = {"cone": cone_samples, "stratified": stratified_samples, "sobol": sobol_samples}
+    if sampler in on_cone:
+        return on_cone[sampler](origins, width, height, spp, seed, center=center, radius=radius)
     if sampler == "surface":
         return surface_samples(width, height, spp, seed, center=center, radius=radius)
     if sampler == "volume":
         return volume_samples(width, height, spp, seed, center=center, radius=radius)
+    if sampler == "thesis":
+        return thesis_samples(width, height, spp, seed, center=center, radius=radius)
     raise ValueError(f"unknown sampler {sampler!r}")
 
 
@@ -233,9 +333,22 @@ def shadow_first_blockers(triangles: npt.ArrayLike, origins: npt.ArrayLike, targ
     return first_hit(triangles, ray_o, tg.reshape(-1, 3) - ray_o, 1.0).reshape(len(o), spp)
 
 
-def shadow_reference(triangles: npt.ArrayLike, origins: npt.ArrayLike, targets: npt.ArrayLike) -> F64:
+def shadow_reference(
+    triangles: npt.ArrayLike, origins: npt.ArrayLike, targets: npt.ArrayLike, *, adaptive: int = 0
+) -> F64:
     """(P,) fraction of each origin's segments (to its S targets) blocked by any triangle."""
-    fraction: F64 = (shadow_first_blockers(triangles, origins, targets) >= 0).mean(axis=1)
+    return adaptive_fraction(shadow_first_blockers(triangles, origins, targets) >= 0, adaptive)
+
+
+def adaptive_fraction(blocked: npt.ArrayLike, adaptive: int) -> F64:
+    """(P,) shadow factor from (P, spp) blocked flags as shadow.comp reduces them: with adaptive
+    sampling on, a pixel whose first `adaptive` rays agree keeps their answer and casts no more."""
+    b = np.asarray(blocked, dtype=bool)
+    fraction: F64 = b.mean(axis=1)
+    if adaptive:
+        first = b[:, :adaptive]
+        agree = first.all(axis=1) | ~first.any(axis=1)
+        fraction = np.where(agree, first[:, 0].astype(np.float64), fraction)
     return fraction
 
 
@@ -248,7 +361,7 @@ def shadow_segments(
     center: npt.ArrayLike,
     radius: float,
     offset: float,
-    sampler: str = "volume",
+    sampler: str = "cone",
 ) -> tuple[Bool, F64, F64]:
     """(surface mask (H, W), origins (P, 3), targets (P, spp, 3)) of shadow.comp's rays.
 
@@ -274,14 +387,15 @@ def shadow_factor_reference(
     center: npt.ArrayLike,
     radius: float,
     offset: float,
-    sampler: str = "volume",
+    sampler: str = "cone",
+    adaptive: int = 0,
 ) -> F64:
     """(H, W) shadow factor of shadow.comp from a G-buffer; 0 where there is no surface."""
     surface, origins, targets = shadow_segments(
         position, normal, spp=spp, seed=seed, center=center, radius=radius, offset=offset, sampler=sampler
     )
     out = np.zeros(surface.shape)
-    out[surface] = shadow_reference(triangles, origins, targets)
+    out[surface] = shadow_reference(triangles, origins, targets, adaptive=adaptive)
     return out
 
 

@@ -314,7 +314,8 @@ def frame_config(
     primary: str = "raster",
     seed: int = 1,
     skips: tuple[str, ...] | None = None,
-    sampler: str = "volume",
+    sampler: str = "cone",
+    adaptive: int = 0,
 ) -> FrameConfig:
     extent = scene.extent()
     return FrameConfig(
@@ -335,6 +336,7 @@ def frame_config(
         shadow_offset=shadow_offset(scene),
         skips=default_skips(scene, accel) if skips is None else skips,
         sampler=sampler,
+        adaptive=adaptive,
     )
 
 

@@ -117,7 +117,8 @@ int hvk_bvh_build(const float* positions, uint32_t count, float* nodes, uint32_t
         need(positions, "positions");
         need(info, "info");
         const hvk::Bvh bvh = hvk::build_bvh(hvk::shadow_triangles(positions, count), 0, count);
-        *info = {uint32_t(bvh.nodes.size()), bvh.stats.leaves, bvh.stats.depth, hvk::kBvhMaxDepth, bvh.stats.build_ms};
+        *info = {uint32_t(bvh.nodes.size()), bvh.stats.leaves,           bvh.stats.depth,
+                 hvk::kBvhMaxDepth,          uint32_t(bvh.order.size()), bvh.stats.build_ms};
         if (nodes != nullptr) {
             if (node_capacity < bvh.nodes.size())
                 hvk::fail(HVK_ERROR_INVALID_ARGUMENT, "node capacity " + std::to_string(node_capacity) + " < " +
@@ -170,6 +171,15 @@ int hvk_read_gbuffer(hvk_context* ctx, float* position, float* normal) {
         need(position, "position");
         need(normal, "normal");
         ctx->renderer.read_gbuffer(position, normal);
+    });
+}
+
+int hvk_read_shading(hvk_context* ctx, float* phong, float* ambient) {
+    return guarded([&] {
+        need(ctx, "context");
+        need(phong, "phong");
+        need(ambient, "ambient");
+        ctx->renderer.read_shading(phong, ambient);
     });
 }
 

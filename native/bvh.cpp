@@ -47,9 +47,19 @@ struct BuildNode {
     uint32_t left_or_first = 0;
     uint32_t count = 0;
     uint32_t depth = 1;
+    bool distinct = false;  // known to hold no exact duplicates (so neither do its descendants)
 };
 
+// Exact duplicates compare equal here: the same v0, e1, e2 bits (-0 and +0 differ, which only
+// keeps a duplicate, never drops a distinct triangle).
+int compare_triangles(const ShadowTriangle& a, const ShadowTriangle& b) {
+    const float ka[9] = {a.v0.x, a.v0.y, a.v0.z, a.e1.x, a.e1.y, a.e1.z, a.e2.x, a.e2.y, a.e2.z};
+    const float kb[9] = {b.v0.x, b.v0.y, b.v0.z, b.e1.x, b.e1.y, b.e1.z, b.e2.x, b.e2.y, b.e2.z};
+    return std::memcmp(ka, kb, sizeof ka);
+}
+
 struct Builder {
+    const ShadowTriangle* tris = nullptr;  // the input, indexed by `order` entries
     std::vector<Box> tri_box;
     std::vector<std::array<float, 3>> centroid;
     std::vector<uint32_t> order;
@@ -69,6 +79,39 @@ struct Builder {
         std::swap(order[a], order[b]);
         std::swap(tri_box[a], tri_box[b]);
         std::swap(centroid[a], centroid[b]);
+    }
+
+    // Node range [first, first + count) with every centroid equal: an exact duplicate can never
+    // change an any-hit or closest-hit answer, yet a ray through the shared box would test every
+    // copy (a million identical triangles: a million tests, past lavapipe's loop cap). Keeps the
+    // first copy of each triangle (by input index) at the front and returns how many; the others
+    // go behind them, where no leaf will reference them (build_bvh drops them from the order).
+    uint32_t keep_distinct(uint32_t first, uint32_t count) {
+        std::vector<uint32_t> idx(count);
+        for (uint32_t k = 0; k < count; ++k) idx[k] = first + k;
+        std::sort(idx.begin(), idx.end(), [&](uint32_t a, uint32_t b) {
+            const int c = compare_triangles(tris[order[a]], tris[order[b]]);
+            return c != 0 ? c < 0 : order[a] < order[b];
+        });
+        std::vector<uint32_t> kept, dropped;
+        for (uint32_t k = 0; k < count; ++k) {
+            const bool repeat = k > 0 && compare_triangles(tris[order[idx[k]]], tris[order[idx[k - 1]]]) == 0;
+            (repeat ? dropped : kept).push_back(idx[k]);
+        }
+        if (dropped.empty()) return count;
+        kept.insert(kept.end(), dropped.begin(), dropped.end());
+        std::vector<uint32_t> o(count);
+        std::vector<Box> bx(count);
+        std::vector<std::array<float, 3>> c(count);
+        for (uint32_t k = 0; k < count; ++k) {
+            o[k] = order[kept[k]];
+            bx[k] = tri_box[kept[k]];
+            c[k] = centroid[kept[k]];
+        }
+        std::copy(o.begin(), o.end(), order.begin() + first);
+        std::copy(bx.begin(), bx.end(), tri_box.begin() + first);
+        std::copy(c.begin(), c.end(), centroid.begin() + first);
+        return count - uint32_t(dropped.size());
     }
 
     // Best binned-SAH split of the node: axis and bin boundary (axis -1: none), with both
@@ -154,14 +197,25 @@ struct Builder {
             l.box = s.left;
             r.box = s.right;
         } else if (node.count > kBvhMaxLeaf) {
-            // No usable split (every centroid equal, e.g. identical triangles): halve by index,
-            // which still bounds the depth by log2(count).
+            const uint32_t distinct = node.distinct ? node.count : keep_distinct(node.left_or_first, node.count);
+            if (distinct < node.count) {  // split again what is left: at most once, none repeat now
+                BuildNode& n = out[ni];
+                n.count = distinct;
+                n.distinct = true;
+                n.box = n.centroids = Box{};
+                bounds(n.left_or_first, distinct, n.box, n.centroids);
+                return split(out, ni);
+            }
+            l.distinct = r.distinct = true;
+            // No usable split (every centroid equal, e.g. triangles around one point): halve by
+            // index, which still bounds the depth by log2(count).
             mid = node.left_or_first + node.count / 2;
             bounds(node.left_or_first, mid - node.left_or_first, l.box, l.centroids);
             bounds(mid, node.left_or_first + node.count - mid, r.box, r.centroids);
         } else {
             return false;  // a leaf: splitting costs more than it saves
         }
+        l.distinct = r.distinct = l.distinct || node.distinct;
         const uint32_t left_count = mid - node.left_or_first;
         const uint32_t li = uint32_t(out.size());
         l.left_or_first = node.left_or_first;
@@ -224,6 +278,29 @@ struct Builder {
         nodes[2] = right[0];
         nodes.insert(nodes.end(), right.begin() + 1, right.end());
     }
+
+    // Closes the gaps keep_distinct left in `order`: leaves, in range order, get consecutive ranges.
+    void drop_unreferenced() {
+        std::vector<uint32_t> leaves;
+        uint64_t referenced = 0;
+        for (uint32_t n = 0; n < nodes.size(); ++n)
+            if (nodes[n].count > 0) {
+                leaves.push_back(n);
+                referenced += nodes[n].count;
+            }
+        if (referenced == order.size()) return;
+        std::sort(leaves.begin(), leaves.end(),
+                  [&](uint32_t a, uint32_t b) { return nodes[a].left_or_first < nodes[b].left_or_first; });
+        std::vector<uint32_t> compact;
+        compact.reserve(referenced);
+        for (uint32_t n : leaves) {
+            BuildNode& leaf = nodes[n];
+            const uint32_t from = leaf.left_or_first;
+            leaf.left_or_first = uint32_t(compact.size());
+            compact.insert(compact.end(), order.begin() + from, order.begin() + from + leaf.count);
+        }
+        order = std::move(compact);
+    }
 };
 
 // Boxes are padded outward by a few ulps of their largest coordinate, so rounding in the
@@ -240,6 +317,7 @@ Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t 
     const auto t0 = std::chrono::steady_clock::now();
     Bvh bvh;
     Builder b;
+    b.tris = tris.data() + first;
     b.tri_box.resize(count);
     b.centroid.resize(count);
     b.order.resize(count);
@@ -262,6 +340,8 @@ Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t 
     b.bounds(0, count, root.box, root.centroids);
     b.nodes.push_back(root);
     if (count > 0) b.build(count);
+    b.drop_unreferenced();
+    const auto referenced = uint32_t(b.order.size());
 
     // Device layout: one BvhNode per interior build node, in build order (siblings adjacent,
     // each subtree contiguous), numbered by a prefix count. A child reference is a node index,
@@ -297,10 +377,12 @@ Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t 
         bvh.stats.leaves += (b.nodes[l].count > 0) + (b.nodes[l + 1].count > 0);
     }
     for (const BuildNode& n : b.nodes) bvh.stats.depth = std::max(bvh.stats.depth, n.depth);
-    bvh.order.resize(count);
-    for (uint32_t i = 0; i < count; ++i) bvh.order[i] = first + b.order[i];
+    bvh.order.resize(referenced);
+    for (uint32_t i = 0; i < referenced; ++i) bvh.order[i] = first + b.order[i];
     bvh.stats.nodes = next;
-    bvh.stats.bytes = uint64_t(next) * sizeof(BvhNode) + uint64_t(count) * (sizeof(ShadowTriangle) + sizeof(uint32_t));
+    bvh.stats.duplicates = count - referenced;
+    bvh.stats.bytes =
+        uint64_t(next) * sizeof(BvhNode) + uint64_t(referenced) * (sizeof(ShadowTriangle) + sizeof(uint32_t));
     bvh.stats.build_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return bvh;
 }

@@ -20,19 +20,21 @@ struct BvhStats {
     double build_ms = 0;
     uint32_t nodes = 0;  // device nodes (interior nodes)
     uint32_t leaves = 0;
-    uint32_t depth = 0;  // root = 1
-    uint64_t bytes = 0;  // device bytes: nodes + reordered triangles + ids
+    uint32_t depth = 0;       // root = 1
+    uint32_t duplicates = 0;  // exact copies of another input triangle, left out of the leaves
+    uint64_t bytes = 0;       // device bytes: nodes + reordered triangles + ids
 };
 
 struct Bvh {
     std::vector<BvhNode> nodes;   // nodes[0] is the root
-    std::vector<uint32_t> order;  // leaf order -> original triangle index
+    std::vector<uint32_t> order;  // leaf order -> original triangle index; one entry per distinct triangle
     BvhStats stats;
 };
 
 // Builds over triangles [first, first + count) of `tris` (v0, e1, e2 records). `order` holds
-// original indices; leaf triangle references in the nodes are positions in `order` offset by
-// `first` (the caller keeps triangles [0, first) in place, unsorted, in front of them).
+// original indices, each distinct triangle once (of exact duplicates, the lowest index); leaf triangle references in
+// the nodes are positions in `order` offset by `first` (the caller keeps triangles [0, first) in place, unsorted, in
+// front of them).
 Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t count);
 
 }  // namespace hvk

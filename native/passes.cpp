@@ -29,7 +29,15 @@ uint32_t shadow_group_y(const hvk_config& c) { return c.shadow_group_y == 0 ? kL
 
 // Specialization constant ids, as declared in shadow.comp / primary.comp.
 constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2, kSpecSkipHorizon = 3, kSpecNodeFetch = 5,
-                   kSpecGroupX = 6, kSpecGroupY = 7, kSpecSampler = 8;
+                   kSpecGroupX = 6, kSpecGroupY = 7, kSpecSampler = 8, kSpecStrataX = 11, kSpecAdaptive = 12;
+
+// Stratified sampling's grid: the most square STRATA_X x (spp / STRATA_X) that tiles spp exactly.
+uint32_t strata_x(uint32_t spp) {
+    uint32_t x = 1;
+    for (uint32_t d = 1; d * d <= spp; ++d)
+        if (spp % d == 0) x = d;
+    return x;
+}
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -48,7 +56,9 @@ void check_config(const hvk_config& c, const hvk_device_info& info) {
     if (c.accel > HVK_ACCEL_BVH) bad("unknown accel mode " + std::to_string(c.accel));
     if (c.primary > HVK_PRIMARY_RAY) bad("unknown primary mode " + std::to_string(c.primary));
     if (c.skips & ~(HVK_SKIP_ENCLOSURE | HVK_SKIP_HORIZON)) bad("unknown skip bits " + std::to_string(c.skips));
-    if (c.sampler > HVK_SAMPLER_CONE) bad("unknown sampler " + std::to_string(c.sampler));
+    if (c.sampler > HVK_SAMPLER_SOBOL) bad("unknown sampler " + std::to_string(c.sampler));
+    if (c.adaptive >= c.spp && c.adaptive != 0)
+        bad("adaptive first round " + std::to_string(c.adaptive) + " must be below spp " + std::to_string(c.spp));
     if (c.bvh_node_fetch > HVK_FETCH_TEXEL) bad("unknown bvh_node_fetch " + std::to_string(c.bvh_node_fetch));
     if ((c.shadow_group_x == 0) != (c.shadow_group_y == 0) ||
         uint64_t(shadow_group_x(c)) * shadow_group_y(c) > info.max_compute_work_group_invocations)
@@ -263,7 +273,9 @@ std::vector<Specialization> shadow_constants(const FrameResources& f, bool count
             {kSpecNodeFetch, f.cfg.bvh_node_fetch},
             {kSpecGroupX, shadow_group_x(f.cfg)},
             {kSpecGroupY, shadow_group_y(f.cfg)},
-            {kSpecSampler, f.cfg.sampler}};
+            {kSpecSampler, f.cfg.sampler},
+            {kSpecStrataX, strata_x(f.cfg.spp)},
+            {kSpecAdaptive, f.cfg.adaptive}};
 }
 }  // namespace
 
@@ -690,9 +702,10 @@ void Renderer::count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays, uint
     read_buffer(ctx_, f.test_counts, counts.data());
     std::vector<float> position(pixels * 4);
     read_image(ctx_, f.position, position.data());
-    uint64_t tests = 0, surfaces = 0, horizon = 0, truncated = 0;
+    uint64_t tests = 0, surfaces = 0, horizon = 0, truncated = 0, stopped = 0;
     for (size_t i = 0; i < pixels; ++i) {  // the bits as shadow.comp packs them
-        tests += counts[i] & 0x3fffffffu;
+        tests += counts[i] & 0x1fffffffu;
+        stopped += (counts[i] >> 29) & 1u;
         horizon += (counts[i] >> 30) & 1u;
         truncated += counts[i] >> 31;
         surfaces += position[4 * i + 3] != 0.0f;
@@ -700,7 +713,7 @@ void Renderer::count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays, uint
     *triangle_tests = tests;
     *truncated_pixels = truncated;
     *shadow_rays = surfaces * f.cfg.spp;  // pixel samples with a surface (effective rays)
-    *rays_cast = (surfaces - horizon) * f.cfg.spp;
+    *rays_cast = (surfaces - horizon) * f.cfg.spp - stopped * (f.cfg.spp - f.cfg.adaptive);
 }
 
 void Renderer::read_shadow(float* out) const { read_image(ctx_, rendered_frame().shadow, out); }
@@ -709,6 +722,12 @@ void Renderer::read_gbuffer(float* position, float* normal) const {
     const FrameResources& f = rendered_frame();
     read_image(ctx_, f.position, position);
     read_image(ctx_, f.normal, normal);
+}
+
+void Renderer::read_shading(float* phong, float* ambient) const {
+    const FrameResources& f = rendered_frame();
+    read_image(ctx_, f.phong, phong);
+    read_image(ctx_, f.ambient, ambient);
 }
 
 void Renderer::read_final(uint8_t* rgba) const { read_image(ctx_, rendered_frame().final_image, rgba); }

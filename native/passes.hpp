@@ -63,6 +63,7 @@ class Renderer {
     void count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays, uint64_t* rays_cast, uint64_t* truncated_pixels);
     void read_shadow(float* out) const;
     void read_gbuffer(float* position, float* normal) const;
+    void read_shading(float* phong, float* ambient) const;
     void read_final(uint8_t* rgba) const;
 
  private:

@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
+from hybrid_vk import reference as ref
 from hybrid_vk.native import BvhArrays, NativeError, Renderer, build_bvh
 from hybrid_vk.scene import Light, Scene, frame_config, place_mesh, thesis_scene, upload
 
@@ -44,15 +45,19 @@ def leaves_and_boxes(bvh: BvhArrays) -> tuple[list[tuple[int, int, npt.NDArray[n
 
 def check_invariants(triangles: npt.NDArray[np.float32], bvh: BvhArrays) -> None:
     m = len(triangles)
-    assert np.array_equal(np.sort(bvh.order), np.arange(m)), "the leaf order must be a permutation"
+    # Every triangle is in exactly one leaf, except exact duplicates of a lower-numbered one, which
+    # the builder leaves out: that one stands for them.
+    records = np.ascontiguousarray(triangles, dtype=np.float32).reshape(m, 9)
+    _, first_copy = np.unique(records.view(np.dtype((np.void, 36))).ravel(), return_index=True)
+    assert np.array_equal(np.sort(bvh.order), np.sort(first_copy)), "the leaf order: each distinct triangle once"
     leaves, errors = leaves_and_boxes(bvh)
     assert not errors, errors[:5]
-    covered = np.zeros(m, dtype=np.int64)
+    covered = np.zeros(len(bvh.order), dtype=np.int64)
     for first, count, box in leaves:
         covered[first : first + count] += 1
         corners = triangles[bvh.order[first : first + count]].reshape(-1, 3)
         assert (corners >= box[0]).all() and (corners <= box[1]).all(), "a leaf box must contain its triangles"
-    assert (covered == 1).all(), "every triangle in exactly one leaf"
+    assert (covered == 1).all(), "every distinct triangle in exactly one leaf"
     assert bvh.depth <= bvh.max_depth
     assert len(leaves) == bvh.leaf_count or (m == 0)
 
@@ -93,11 +98,21 @@ def test_a_million_identical_triangles_build() -> None:
     tri = np.array([[0.0, 0.0, 0.0], [1e-2, 0.0, 0.0], [0.0, 1e-2, 0.0]], dtype=np.float32)
     tris = np.broadcast_to(tri, (1_000_000, 3, 3))
     bvh = build_bvh(tris)
-    # No split can separate equal centroids: halving by index keeps the depth logarithmic.
-    assert bvh.depth <= 20 < bvh.max_depth
-    assert np.array_equal(np.sort(bvh.order), np.arange(len(tris)))
+    # Exact copies cannot change a hit: the first stands for all, in a single leaf.
+    assert bvh.order.tolist() == [0]
     leaves, errors = leaves_and_boxes(bvh)
-    assert not errors and sum(c for _, c, _ in leaves) == len(tris)
+    assert not errors and [c for _, c, _ in leaves] == [1]
+
+
+def test_many_triangles_around_one_point_build() -> None:
+    """Distinct triangles sharing one centroid: no split separates them, so halving by index must
+    keep the depth logarithmic."""
+    rng = np.random.default_rng(8)
+    offsets = rng.normal(size=(200_000, 1, 3)).astype(np.float32)
+    tris = np.concatenate([offsets, -offsets, np.zeros_like(offsets)], axis=1)  # centroid (box centre) 0
+    bvh = build_bvh(tris)
+    assert bvh.depth <= 20 < bvh.max_depth
+    check_invariants(tris, bvh)
 
 
 def _frame(
@@ -166,8 +181,21 @@ def test_a_million_identical_triangles_trace(renderer: Renderer) -> None:
     scene = place_mesh(verts, np.arange(len(verts)).reshape(-1, 3))
     upload(renderer, scene)
     shadow, _ = _frame(renderer, scene, "bvh", res=(16, 12))
-    reference, _ = _frame(renderer, scene, "spheres", res=(16, 12))
-    assert np.array_equal(shadow, reference)
+    assert renderer.count_tests().truncated_pixels == 0
+    # A million copies block exactly what one does: the float64 reference needs only one.
+    cfg = renderer.config
+    position, normal = renderer.read_gbuffer()
+    f32 = np.float32
+    tris = scene.triangles().reshape(-1, 9)
+    distinct = tris[np.unique(tris.view(np.dtype((np.void, 36))).ravel(), return_index=True)[1]].reshape(-1, 3, 3)
+    assert len(distinct) == scene.enclosure_triangles + 1
+    expected = ref.shadow_factor_reference(
+        distinct, position, normal, spp=cfg.spp, seed=cfg.seed, sampler=cfg.sampler,
+        center=tuple(float(f32(c)) for c in cfg.light_center), radius=float(f32(cfg.light_radius)),
+        offset=float(f32(cfg.shadow_offset)),
+    )  # fmt: skip
+    assert ((expected > 0) & (expected < 1)).any(), "the light should be partly hidden somewhere"
+    assert np.array_equal(shadow, np.rint(expected * cfg.spp).astype(np.float32) / np.float32(cfg.spp))
     assert renderer.scene_stats().bvh_depth <= 21
 
 

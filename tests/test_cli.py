@@ -63,7 +63,8 @@ def write_obj(path: Path, text: str) -> Path:
         (["--frames", "0"], "--frames 0"),
         (["--accel", "kdtree"], "kdtree"),
         (["--skips", "everything"], "everything"),
-        (["--sampler", "sobol"], "sobol"),
+        (["--sampler", "halton"], "halton"),
+        (["--spp", "4", "--adaptive", "4"], "--adaptive 4 must be below --spp 4"),
         (["--primary", "magic"], "magic"),
         (["--seed", "-1"], "--seed -1"),
         (["--device", "no-such-gpu"], "no-such-gpu"),
@@ -208,7 +209,7 @@ def test_bench_marks_a_refused_configuration(tmp_path: Path) -> None:
     p, table = bench(tmp_path, ["--res", "16x12", "--steps", "8", "--accel", "none", "--frames", "1", "--warmup", "0"])
     rows = {r["step"]: r for r in table}
     assert all(rows[str(k)]["status"] == "ok" for k in range(1, 8))
-    assert rows["8"]["sampler"] == "volume" and rows["8"]["accel_requested"] == "none"  # the same identity columns
+    assert rows["8"]["sampler"] == "cone" and rows["8"]["accel_requested"] == "none"  # the same identity columns
     assert rows["8"]["status"].startswith("refused: ") and "65535" in rows["8"]["status"] and rows["8"]["fps"] == ""
     warnings = [ln for ln in p.stderr.splitlines() if ln.startswith("hybridvk: warning:")]
     assert len(warnings) == 1 and "step 8 none: refused" in warnings[0]
@@ -218,7 +219,7 @@ def test_bench_marks_a_refused_configuration(tmp_path: Path) -> None:
 def test_bench_auto_records_its_choice(tmp_path: Path) -> None:
     p, rows = bench(tmp_path, ["--res", "32x24", "--steps", "2", "--accel", "auto", "--frames", "1", "--warmup", "0"])
     assert [(r["accel_requested"], r["accel"]) for r in rows] == [("auto", "bvh")] * 2
-    assert {r["sampler"] for r in rows} == {"volume"}
+    assert {r["sampler"] for r in rows} == {"cone"} and {r["adaptive"] for r in rows} == {"0"}
     assert sum("hybridvk: auto: thesis-step" in ln and "-> bvh" in ln for ln in p.stderr.splitlines()) == 2
 
 

@@ -52,8 +52,11 @@ def _config(
     spp: int = SPP,
     seed: int = SEED,
     sampler: str = "volume",
+    adaptive: int = 0,
 ) -> FrameConfig:
-    return frame_config(scene, width, height, spp=spp, accel=accel, primary=primary, seed=seed, sampler=sampler)
+    return frame_config(
+        scene, width, height, spp=spp, accel=accel, primary=primary, seed=seed, sampler=sampler, adaptive=adaptive
+    )
 
 
 def _render(r: Renderer, cfg: FrameConfig) -> Frame:
@@ -91,7 +94,7 @@ def _shadow_reference(scene: Scene, cfg: FrameConfig, frame: Frame) -> ShadowRef
     )
     blockers = ref.shadow_first_blockers(scene.triangles(), origins, targets)
     factor = np.zeros(surface.shape)
-    factor[surface] = (blockers >= 0).mean(axis=1)
+    factor[surface] = ref.adaptive_fraction(blockers >= 0, cfg.adaptive)
     return ShadowReference(factor, surface, origins, targets, blockers)
 
 
@@ -351,6 +354,7 @@ def test_user_mesh_shadow(renderer: Renderer, torus_scene: Scene, primary: str) 
         center=tuple(_f32(c) for c in cfg.light_center),
         radius=_f32(cfg.light_radius),
         offset=_f32(cfg.shadow_offset),
+        sampler=cfg.sampler,
     )
     assert np.array_equal(one_call, expected.factor)
 
@@ -379,7 +383,7 @@ def test_outputs_finite_and_in_range(
 
 
 @pytest.mark.parametrize("step", [1, 2, 3])
-@pytest.mark.parametrize("sampler", ["surface", "cone"])
+@pytest.mark.parametrize("sampler", ["surface", "cone", "thesis", "stratified", "sobol"])
 @pytest.mark.parametrize("accel", ["none", "bvh"])
 def test_samplers_match_reference(
     renderer: Renderer, step_scenes: dict[int, Scene], step: int, sampler: str, accel: str
@@ -389,6 +393,26 @@ def test_samplers_match_reference(
     upload(renderer, scene)
     cfg = _config(scene, accel, sampler=sampler)
     _check_shadow(scene, cfg, _render(renderer, cfg), f"step {step} {sampler} {accel}")
+
+
+@pytest.mark.parametrize("sampler", ["cone", "stratified", "sobol"])
+def test_adaptive_matches_reference(renderer: Renderer, step_scenes: dict[int, Scene], sampler: str) -> None:
+    """Adaptive sampling: 4 rays first, 16 where they disagree; the same rule in float64 gives the
+    same image, and the counting pass casts exactly the rays the rule implies."""
+    scene = step_scenes[3]
+    upload(renderer, scene)
+    # No horizon skip, so that every surface pixel casts rays and the count below is exact.
+    cfg = replace(_config(scene, "bvh", spp=16, sampler=sampler, adaptive=4), skips=("enclosure",))
+    frame = _render(renderer, cfg)
+    expected = _check_shadow(scene, cfg, frame, f"step 3 {sampler} adaptive 4 of 16")
+    first = expected.blockers[:, :4] >= 0
+    stopped = first.all(axis=1) | ~first.any(axis=1)
+    assert 0.05 < stopped.mean() < 0.995, "the first round should settle some pixels and not all"
+    counts = renderer.count_tests()
+    cast = int(np.where(stopped, 4, 16).sum())
+    mismatched = int((frame.shadow != _as_shader_float(expected.factor, cfg.spp)).sum())
+    assert abs(counts.rays_cast - cast) <= 12 * mismatched, (counts.rays_cast, cast)
+    assert counts.shadow_rays == 16 * int(expected.surface.sum())
 
 
 def test_cone_samples_lie_on_the_visible_cap() -> None:

@@ -28,9 +28,12 @@ extern "C" {
 #define HVK_PRIMARY_RASTER 0u
 #define HVK_PRIMARY_RAY 1u
 
-#define HVK_SAMPLER_VOLUME 0u  /* uniform in the light's ball (the thesis's rule; biased) */
-#define HVK_SAMPLER_SURFACE 1u /* uniform on the whole sphere (biased) */
-#define HVK_SAMPLER_CONE 2u    /* uniform in the cone the light subtends (unbiased) */
+#define HVK_SAMPLER_VOLUME 0u     /* uniform in the light's ball (the thesis's rule; biased) */
+#define HVK_SAMPLER_SURFACE 1u    /* uniform on the whole sphere (biased) */
+#define HVK_SAMPLER_CONE 2u       /* uniform in the cone the light subtends (unbiased) */
+#define HVK_SAMPLER_THESIS 3u     /* the thesis's one 1024-point table, the same for every pixel (biased) */
+#define HVK_SAMPLER_STRATIFIED 4u /* cone, jittered strata (unbiased) */
+#define HVK_SAMPLER_SOBOL 5u      /* cone, Owen-scrambled 2-D Sobol points (unbiased) */
 
 #define HVK_FETCH_STORAGE 0u /* storage buffer */
 #define HVK_FETCH_TEXEL 1u   /* uniform texel buffer (RGBA32F samplerBuffer) */
@@ -75,7 +78,8 @@ typedef struct hvk_config {
     uint32_t bvh_node_fetch; /* HVK_FETCH_*: where --accel bvh reads its nodes from */
     uint32_t shadow_group_x; /* shadow-pass workgroup shape; 0 x 0 means the default 8 x 8 */
     uint32_t shadow_group_y;
-    uint32_t sampler; /* HVK_SAMPLER_*: where shadow rays end on the light */
+    uint32_t sampler;  /* HVK_SAMPLER_*: where shadow rays end on the light */
+    uint32_t adaptive; /* 0: off; else cast this many rays first and stop when they agree (< spp) */
     float eye[3], target[3], up[3];
     float fov_y_deg, z_near, z_far;
     float light_center[3], light_radius;
@@ -97,13 +101,16 @@ typedef struct hvk_scene_stats {
 } hvk_scene_stats;
 
 /* A BVH as built for the device, for inspection: nodes (node_count * 16 floats, the layout of
- * glsl/common/bvh.glsl; node_capacity nodes room) and order (count entries: leaf position ->
- * input triangle). Call with nodes = NULL first to learn node_count. positions: count * 9 floats. */
+ * glsl/common/bvh.glsl; node_capacity nodes room) and order (triangle_count entries: leaf
+ * position -> input triangle; an exact duplicate of a lower-numbered triangle is left out, since it
+ * cannot change any hit). Call with nodes = order = NULL first to learn node_count and
+ * triangle_count. positions: count * 9 floats. */
 typedef struct hvk_bvh_info {
     uint32_t node_count;
     uint32_t leaf_count;
     uint32_t depth;
     uint32_t max_depth;
+    uint32_t triangle_count; /* distinct triangles, referenced once each by the leaves */
     double build_ms;
 } hvk_bvh_info;
 
@@ -148,9 +155,11 @@ HVK_API int hvk_render(hvk_context* ctx, uint32_t frames, hvk_frame_timing* timi
 HVK_API int hvk_count_tests(hvk_context* ctx, uint64_t* triangle_tests, uint64_t* shadow_rays, uint64_t* rays_cast,
                             uint64_t* truncated_pixels);
 
-/* Read back the last frame. shadow: H*W f32. position, normal: H*W*4 f32. rgba: H*W*4 u8. */
+/* Read back the last frame. shadow: H*W f32. position, normal, phong, ambient: H*W*4 f32. rgba: H*W*4 u8.
+ * The composite is rgba = clamp((1 - shadow) * phong + shadow * ambient) (glsl/composite.comp). */
 HVK_API int hvk_read_shadow(hvk_context* ctx, float* shadow);
 HVK_API int hvk_read_gbuffer(hvk_context* ctx, float* position, float* normal);
+HVK_API int hvk_read_shading(hvk_context* ctx, float* phong, float* ambient);
 HVK_API int hvk_read_final(hvk_context* ctx, uint8_t* rgba);
 
 #ifdef __cplusplus

@@ -1,0 +1,257 @@
+"""The speed-accuracy sweep of `hybridvk accuracy`: every (sampler, spp, adaptive) rendered with
+several seeds, timed, and scored against the converged reference.
+
+Timing and error come from the same configurations: the first seed's frames are timed (a warm-up
+frame, then the median of `frames`); every seed's image is scored. All rows of one sweep share one
+G-buffer (the raster pass does not depend on the sampler), so they are scored on the same pixels.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from . import metrics
+from .native import Renderer
+from .scene import Scene, frame_config
+
+F32 = npt.NDArray[np.float32]
+F64 = npt.NDArray[np.float64]
+
+ACCURACY_COLUMNS = [
+    "device", "driver", "width", "height", "step", "scene", "triangles", "accel",
+    "sampler", "spp", "adaptive", "seeds", "frames",
+    "shadow_ms", "shadow_ms_p5", "shadow_ms_p95", "rays_cast",
+    "rmse", "psnr", "rmse_penumbra", "bias", "bias2", "variance", "flip", "penumbra_flat",
+    "reference_samples", "reference_error_rms", "penumbra_pixels", "commit", "date",
+]  # fmt: skip
+
+ERROR_TARGETS = (0.05, 0.02, 0.01)  # RMSE thresholds of the equal-error table
+
+
+@dataclass(frozen=True)
+class AccuracySpec:
+    width: int
+    height: int
+    spps: Sequence[int]
+    samplers: Sequence[str]
+    adaptives: Sequence[int] = (0,)
+    seeds: int = 4
+    frames: int = 3
+    accel: str = "bvh"
+
+
+@dataclass(frozen=True)
+class Surface:
+    """The raster pass's view of the scene, shared by every row: G-buffer and composite colours."""
+
+    position: F32
+    normal: F32
+    phong: F32
+    ambient: F32
+
+
+@dataclass(frozen=True)
+class AccuracyRow:
+    """One (sampler, spp, adaptive) configuration: its shadow-pass time and its errors."""
+
+    sampler: str
+    spp: int
+    adaptive: int
+    seeds: int
+    frames: int
+    shadow_ms: float  # median of `frames` timed frames, first seed
+    shadow_ms_p5: float
+    shadow_ms_p95: float
+    rays_cast: int  # first seed; below spp x surface pixels where adaptive sampling or the horizon skip saved rays
+    rmse: float  # RMS over seeds and surface pixels
+    psnr: float
+    rmse_penumbra: float  # the same over pixels with 0 < reference < 1
+    bias: float  # mean signed error
+    bias2: float  # squared bias and variance of one estimate (from the spread over seeds)
+    variance: float
+    flip: float  # mean FLIP of each seed's composite against the reference's composite
+    penumbra_flat: float  # penumbra pixels answered exactly 0 or 1 (adaptive sampling's misses show here)
+
+    @property
+    def label(self) -> str:
+        return f"{self.sampler} spp {self.spp}" + (f" adaptive {self.adaptive}" if self.adaptive else "")
+
+
+@dataclass
+class SweepImages:
+    """The first seed's shadow image of each row, keyed by (sampler, spp, adaptive), for the strip."""
+
+    shadow: dict[tuple[str, int, int], F32] = field(default_factory=dict)
+
+
+def cases(spec: AccuracySpec) -> list[tuple[str, int, int]]:
+    """(sampler, spp, adaptive) in sweep order; an adaptive first round must be below spp."""
+    return [
+        (sampler, spp, adaptive)
+        for sampler in spec.samplers
+        for adaptive in spec.adaptives
+        for spp in spec.spps
+        if adaptive == 0 or adaptive < spp
+    ]
+
+
+def render_surface(renderer: Renderer, scene: Scene, spec: AccuracySpec) -> Surface:
+    renderer.configure(frame_config(scene, spec.width, spec.height, spp=1, accel=spec.accel))
+    renderer.render(1)
+    position, normal = renderer.read_gbuffer()
+    phong, ambient = renderer.read_shading()
+    return Surface(position, normal, phong, ambient)
+
+
+def score(estimates: Sequence[F32], reference: F64, surface: Surface, reference_rgb: F32) -> dict[str, float]:
+    """Metrics of one configuration from its per-seed images: RMS-over-seeds errors, FLIP of each
+    seed's composite averaged, and bias^2 / variance from the spread across seeds."""
+    pen = metrics.penumbra(reference)
+    mse = float(np.mean([metrics.rmse(e, reference) ** 2 for e in estimates]))
+    mse_pen = float(np.mean([metrics.rmse(e, reference, pen) ** 2 for e in estimates]))
+    bias2, variance = metrics.bias_variance(np.stack(estimates), reference) if len(estimates) > 1 else (math.nan,) * 2
+    flat = float(np.mean([np.isin(e[pen], (0.0, 1.0)).mean() for e in estimates])) if pen.any() else math.nan
+    flip = [metrics.flip(reference_rgb, metrics.composite(e, surface.phong, surface.ambient)) for e in estimates]
+    return {
+        "rmse": math.sqrt(mse),
+        "psnr": metrics.psnr(math.sqrt(mse)),
+        "rmse_penumbra": math.sqrt(mse_pen),
+        "bias": float(np.mean([metrics.bias(e, reference) for e in estimates])),
+        "bias2": bias2,
+        "variance": variance,
+        "flip": float(np.mean(flip)),
+        "penumbra_flat": flat,
+    }
+
+
+def run_accuracy(
+    renderer: Renderer,
+    scene: Scene,
+    spec: AccuracySpec,
+    *,
+    surface: Surface,
+    reference: F64,
+    on_case: Callable[[str], None] | None = None,
+    on_done: Callable[[], None] | None = None,
+) -> tuple[list[AccuracyRow], SweepImages]:
+    reference_rgb = metrics.composite(reference, surface.phong, surface.ambient)
+    images = SweepImages()
+    rows: list[AccuracyRow] = []
+    for sampler, spp, adaptive in cases(spec):
+        if on_case is not None:
+            on_case(f"{sampler} spp {spp}" + (f" adaptive {adaptive}" if adaptive else ""))
+        estimates: list[F32] = []
+        shadow_ms = np.array([math.nan])
+        rays_cast = 0
+        for seed in range(1, spec.seeds + 1):
+            cfg = frame_config(
+                scene, spec.width, spec.height, spp=spp, accel=spec.accel, seed=seed, sampler=sampler, adaptive=adaptive
+            )
+            renderer.configure(cfg)
+            renderer.render(1)  # the first frame of a configuration includes lavapipe's shader compile
+            if seed == 1:
+                shadow_ms = renderer.render(spec.frames).shadow_ms
+                rays_cast = renderer.count_tests().rays_cast
+            estimates.append(renderer.read_shadow())
+        images.shadow[(sampler, spp, adaptive)] = estimates[0]
+        rows.append(
+            AccuracyRow(
+                sampler=sampler,
+                spp=spp,
+                adaptive=adaptive,
+                seeds=spec.seeds,
+                frames=spec.frames,
+                shadow_ms=float(np.median(shadow_ms)),
+                shadow_ms_p5=float(np.percentile(shadow_ms, 5)),
+                shadow_ms_p95=float(np.percentile(shadow_ms, 95)),
+                rays_cast=rays_cast,
+                **score(estimates, reference, surface, reference_rgb),
+            )
+        )
+        if on_done is not None:
+            on_done()
+    return rows, images
+
+
+def cheapest(rows: Sequence[AccuracyRow], target: float, sampler: str | None = None) -> AccuracyRow | None:
+    """The fastest row with RMSE <= target (of `sampler`, if given), or None."""
+    ok = [r for r in rows if r.rmse <= target and (sampler is None or r.sampler == sampler)]
+    return min(ok, key=lambda r: r.shadow_ms, default=None)
+
+
+def _samplers(rows: Sequence[AccuracyRow]) -> list[str]:
+    return list(dict.fromkeys(r.sampler for r in rows))
+
+
+def equal_error_table(rows: Sequence[AccuracyRow], targets: Sequence[float] = ERROR_TARGETS) -> str:
+    """For each RMSE target: the cheapest configuration overall and per sampler, and how many times
+    cheaper the best is than the thesis's sampler at the same error."""
+    samplers = _samplers(rows)
+    lines = ["equal error: the cheapest shadow pass reaching RMSE <= target"]
+    for target in targets:
+        best = cheapest(rows, target)
+        if best is None:
+            lines.append(f"  RMSE <= {target}: no configuration reaches it")
+            continue
+        versus = ""
+        if "thesis" in samplers:
+            thesis = cheapest(rows, target, "thesis")
+            versus = (
+                "; the thesis sampler never reaches it"
+                if thesis is None
+                else f"; {thesis.shadow_ms / best.shadow_ms:.1f}x cheaper than the thesis sampler ({thesis.label})"
+            )
+        lines.append(f"  RMSE <= {target}: {best.label}, {best.shadow_ms:.1f} ms, RMSE {best.rmse:.4f}{versus}")
+        for sampler in samplers:
+            r = cheapest(rows, target, sampler)
+            lines.append(f"      {sampler:<11} " + ("never" if r is None else f"{r.label}, {r.shadow_ms:.1f} ms"))
+    return "\n".join(lines)
+
+
+def equal_time_table(rows: Sequence[AccuracyRow], budgets: Sequence[float]) -> str:
+    """For each shadow-pass time budget: the lowest RMSE of each sampler within it."""
+    lines = ["equal time: the lowest RMSE within a shadow-pass time budget"]
+    for budget in budgets:
+        lines.append(f"  budget {budget:.1f} ms:")
+        for sampler in _samplers(rows):
+            best = min(
+                (r for r in rows if r.sampler == sampler and r.shadow_ms <= budget), key=lambda r: r.rmse, default=None
+            )
+            lines.append(
+                f"      {sampler:<11} " + ("none fits" if best is None else f"RMSE {best.rmse:.4f} ({best.label})")
+            )
+    return "\n".join(lines)
+
+
+def time_budgets(rows: Sequence[AccuracyRow]) -> list[float]:
+    """Budgets for the equal-time table: the plain cone sampler's times at spp 4, 16 and 64 where
+    run, else the quartiles of all times."""
+    cone = {r.spp: r.shadow_ms for r in rows if r.sampler == "cone" and r.adaptive == 0}
+    budgets = [cone[s] for s in (4, 16, 64) if s in cone]
+    if budgets:
+        return budgets
+    times = sorted(r.shadow_ms for r in rows)
+    return [times[len(times) // 4], times[len(times) // 2], times[3 * len(times) // 4]]
+
+
+def convergence_slopes(rows: Sequence[AccuracyRow]) -> dict[tuple[str, int], float]:
+    """Fitted log(penumbra RMSE) vs log(spp) slope of each (sampler, adaptive)."""
+    out: dict[tuple[str, int], float] = {}
+    for key in dict.fromkeys((r.sampler, r.adaptive) for r in rows):
+        sel = [r for r in rows if (r.sampler, r.adaptive) == key]
+        out[key] = metrics.loglog_slope([r.spp for r in sel], [r.rmse_penumbra for r in sel])
+    return out
+
+
+def pareto_front(rows: Sequence[AccuracyRow]) -> list[AccuracyRow]:
+    """Rows that no other row beats in both shadow time and RMSE, fastest first."""
+    front: list[AccuracyRow] = []
+    for r in sorted(rows, key=lambda r: (r.shadow_ms, r.rmse)):
+        if not front or r.rmse < front[-1].rmse:
+            front.append(r)
+    return front

@@ -1,0 +1,148 @@
+"""Figures of `hybridvk accuracy`: error vs time with the Pareto front, error vs spp with fitted
+convergence slopes, and an image strip at equal time. Each is written atomically."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from .accuracy import AccuracyRow, SweepImages, convergence_slopes, pareto_front
+from .scene import atomic_write
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+F64 = npt.NDArray[np.float64]
+
+
+def _pyplot() -> ModuleType:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig: Figure, path: Path) -> None:
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+
+
+def _series(rows: Sequence[AccuracyRow]) -> dict[tuple[str, int], list[AccuracyRow]]:
+    out: dict[tuple[str, int], list[AccuracyRow]] = {}
+    for r in rows:
+        out.setdefault((r.sampler, r.adaptive), []).append(r)
+    return out
+
+
+def _style(rows: Sequence[AccuracyRow], sampler: str, adaptive: int) -> dict[str, object]:
+    """One colour per sampler, dashed when adaptive, so every series of a sweep stays distinct."""
+    samplers = list(dict.fromkeys(r.sampler for r in rows))
+    return {"color": f"C{samplers.index(sampler) % 10}", "linestyle": "--" if adaptive else "-", "marker": "o",
+            "markersize": 3}  # fmt: skip
+
+
+def _name(sampler: str, adaptive: int) -> str:
+    return sampler + (f" (adaptive {adaptive})" if adaptive else "")
+
+
+def plot_error_vs_time(rows: Sequence[AccuracyRow], path: Path, title: str) -> None:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    for (sampler, adaptive), unsorted in _series(rows).items():
+        rs = sorted(unsorted, key=lambda r: r.spp)
+        ax.plot([r.shadow_ms for r in rs], [r.rmse for r in rs], label=_name(sampler, adaptive),
+                **_style(rows, sampler, adaptive))  # fmt: skip
+    front = pareto_front(rows)
+    ax.step([r.shadow_ms for r in front], [r.rmse for r in front], where="post", color="black", linewidth=1.2,
+            alpha=0.6, label="Pareto front")  # fmt: skip
+    ax.scatter([r.shadow_ms for r in front], [r.rmse for r in front], s=40, facecolors="none", edgecolors="black")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("shadow pass time (ms, median)")
+    ax.set_ylabel("RMSE of the shadow factor vs converged reference")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+
+
+def plot_error_vs_spp(rows: Sequence[AccuracyRow], path: Path, title: str) -> None:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    slopes = convergence_slopes(rows)
+    for (sampler, adaptive), unsorted in _series(rows).items():
+        rs = sorted(unsorted, key=lambda r: r.spp)
+        label = f"{_name(sampler, adaptive)}: slope {slopes[(sampler, adaptive)]:+.2f}"
+        ax.plot([r.spp for r in rs], [r.rmse_penumbra for r in rs], label=label, **_style(rows, sampler, adaptive))
+    spp = np.array(sorted({r.spp for r in rows}), dtype=np.float64)
+    if len(spp) > 1:
+        anchor = max(r.rmse_penumbra for r in rows if r.spp == spp[0])
+        ax.plot(spp, anchor * (spp / spp[0]) ** -0.5, ":", color="grey", label="slope -0.5")
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("shadow rays per pixel")
+    ax.set_ylabel("RMSE over penumbra pixels (0 < reference < 1)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+
+
+def equal_time_picks(rows: Sequence[AccuracyRow], budget: float) -> list[AccuracyRow]:
+    """Per (sampler, adaptive off): the most rays whose shadow pass fits the budget (else the fastest)."""
+    picks = []
+    for (_, adaptive), rs in _series(rows).items():
+        if adaptive:
+            continue
+        fits = [r for r in rs if r.shadow_ms <= budget]
+        picks.append(max(fits, key=lambda r: r.spp) if fits else min(rs, key=lambda r: r.shadow_ms))
+    return picks
+
+
+def plot_strip(
+    rows: Sequence[AccuracyRow], images: SweepImages, reference: F64, path: Path, *, budget: float, title: str
+) -> None:
+    """Top: the reference and each sampler at (about) equal shadow-pass time; bottom: |error|."""
+    plt = _pyplot()
+    picks = equal_time_picks(rows, budget)
+    fig, axes = plt.subplots(2, len(picks) + 1, figsize=(2.6 * (len(picks) + 1), 4.6), squeeze=False)
+    surface = ~np.isnan(reference)
+    axes[0][0].imshow(np.where(surface, reference, 0.0), cmap="gray_r", vmin=0, vmax=1)
+    axes[0][0].set_title("converged reference", fontsize=8)
+    axes[1][0].axis("off")
+    for i, r in enumerate(picks, start=1):
+        shadow = images.shadow[(r.sampler, r.spp, r.adaptive)]
+        error = np.where(surface, np.abs(shadow - reference), 0.0)
+        axes[0][i].imshow(shadow, cmap="gray_r", vmin=0, vmax=1)
+        axes[0][i].set_title(f"{r.label}\n{r.shadow_ms:.0f} ms, RMSE {r.rmse:.3f}", fontsize=7)
+        axes[1][i].imshow(error, cmap="magma", vmin=0, vmax=0.5)
+        if i == 1:
+            axes[1][i].set_ylabel("|error|, 0 to 0.5", fontsize=7)
+    for ax in axes.flat:
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.suptitle(f"{title}; equal time: budget {budget:.0f} ms", fontsize=9)
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+
+
+def write_figures(
+    rows: Sequence[AccuracyRow], images: SweepImages, reference: F64, base: Path, *, budget: float, title: str
+) -> list[Path]:
+    """The three figures beside the CSV `base`.csv; returns their paths."""
+    paths = [base.with_name(base.name + suffix) for suffix in ("-error-time.png", "-error-spp.png", "-strip.png")]
+    plot_error_vs_time(rows, paths[0], title)
+    plot_error_vs_spp(rows, paths[1], title)
+    plot_strip(rows, images, reference, paths[2], budget=budget, title=title)
+    return paths
