@@ -1,0 +1,279 @@
+"""Issue 3's side-by-side: our shadow pass and frame against CPU peer ray tracers, in one process,
+on the same rays.
+
+For each step of the thesis scene it renders our frame (accel bvh, default skips), reads the
+G-buffer back and rebuilds from it the exact shadow segments shadow.comp casts
+(reference.shadow_segments). Each peer then traces those segments as occlusion queries, and the
+camera's primary rays (reference.camera_rays) as closest-hit queries. Timed runs are interleaved
+round by round (ours, then each peer), so drift in machine load hits every tool alike; each
+figure is a median over --reps rounds after --warmup rounds.
+
+  shadow Mrays/s = surface pixels x spp / shadow time (issue 3's effective rate; rays our horizon
+                   skip answers without casting count, as in `hybridvk bench`)
+  frame FPS      = ours: 1000 / host frame time (raster + shadow + composite, submit -> fence);
+                   a peer: 1000 / (closest-hit primary rays for every pixel + the shadow rays),
+                   with no shading, no ray generation and no G-buffer: a peer's lower bound.
+  build_ms       = ours: the BVH build; a peer: triangles in numpy to a scene ready to trace.
+
+Answers are cross-checked on the same rays: every pixel's shadow factor from a peer's flags
+against our shadow image, each peer's flags and our factors against the float64 reference
+(reference.shadow_first_blockers) on random pixels, and each peer's primary hits against our
+G-buffer. Writes results/peers-<UTC timestamp>.csv (atomically) and prints ours vs each peer.
+
+    .venv/bin/python scripts/bench_peers.py --steps 1,5,7,10 --res 640x480 --peers open3d,mitsuba,embreex
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import os
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hybrid_vk import peers
+from hybrid_vk.bench import source_commit, utc_now
+from hybrid_vk.cli import UsageError, _open_renderer, _validation_clean, choices, int_in, resolution, skips
+from hybrid_vk.native import HVK_ERROR_INVALID_ARGUMENT, HVK_ERROR_UNSUPPORTED, NativeError, Renderer
+from hybrid_vk.reference import camera_rays, shadow_first_blockers, shadow_segments
+from hybrid_vk.report import format_table, write_csv
+from hybrid_vk.scene import MAX_STEP, SceneError, frame_config, thesis_scene, upload
+
+COLUMNS = [
+    "device", "driver", "tool", "version", "threads", "width", "height", "step", "triangles", "spp", "seed",
+    "surface_pixels", "shadow_rays", "rays_cast", "primary_rays", "build_ms", "first_query_ms",
+    "shadow_ms", "shadow_ms_min", "shadow_ms_max", "mrays_per_s", "primary_ms", "frame_ms", "fps",
+    "mrays_vs_ours", "fps_vs_ours", "check_pixels", "segments_vs_reference", "pixels_vs_reference",
+    "pixels_vs_ours", "primary_vs_gbuffer", "reps", "warmup", "commit", "date",
+]  # fmt: skip
+
+# Issue 3's "best peer" figures for a 2-core machine (shadow Mrays/s, frame FPS): quoted from the
+# issue, not measured; printed beside the measured peers so the two can be compared.
+ISSUE3_QUOTED = {1: (214.0, 90.0), 5: (63.0, 33.0), 7: (20.0, 14.0), 10: (9.3, 6.8)}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UsageError(message)
+
+
+def peer_list(text: str) -> list[str]:
+    """--peers: a comma-separated list, or `none` for our side alone (rays and checks still run)."""
+    return [] if text == "none" else choices(peers.PEERS, "--peers")(text)
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    ap = _Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--steps", type=choices([str(k) for k in range(1, MAX_STEP + 1)], "--steps"), default="1,5,7,10")
+    ap.add_argument("--res", type=resolution, default=(640, 480))
+    ap.add_argument("--spp", type=int_in(1, 64, "--spp"), default=3)
+    ap.add_argument("--seed", type=int_in(0, 2**32 - 1, "--seed"), default=1)
+    ap.add_argument("--peers", type=peer_list, default="open3d,mitsuba,embreex", help="or none")
+    ap.add_argument("--skips", type=skips, default="auto", help="our skips: auto (bvh's defaults), none, or a list")
+    ap.add_argument("--reps", type=int_in(1, 1000, "--reps"), default=5, help="timed rounds (median)")
+    ap.add_argument("--warmup", type=int_in(0, 100, "--warmup"), default=1, help="untimed rounds first")
+    ap.add_argument("--threads", type=int_in(1, 1024, "--threads"), default=len(os.sched_getaffinity(0)),
+                    help="threads for every tool (lavapipe via LP_NUM_THREADS unless already set)")  # fmt: skip
+    ap.add_argument(
+        "--check-pixels",
+        type=int_in(1, 10**7, "--check-pixels"),
+        default=6667,
+        help="random pixels whose segments the float64 reference traces (default: ~20k segments)",
+    )
+    ap.add_argument("--check-pairs", type=float, default=3e8,
+                    help="cap on reference ray-triangle pairs per step: fewer pixels on big scenes")  # fmt: skip
+    ap.add_argument("--device", default=None, help="Vulkan device index or name (default: hybridvk's choice)")
+    ap.add_argument("--out", type=Path, default=Path("results"))
+    args = ap.parse_args(argv)
+    if not args.check_pairs > 0:
+        raise UsageError(f"bad --check-pairs {args.check_pairs}: must be positive")
+    return args
+
+
+@dataclass
+class Times:
+    shadow: list[float] = field(default_factory=list)
+    primary: list[float] = field(default_factory=list)
+    frame: list[float] = field(default_factory=list)
+
+
+def _timed(run: Callable[[], object]) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    res = run()
+    return (time.perf_counter() - t0) * 1e3, res
+
+
+def _median(v: list[float]) -> float:
+    return float(np.median(v)) if v else float("nan")
+
+
+def run_step(r: Renderer, step: int, args: argparse.Namespace, stamp: dict[str, str]) -> list[dict[str, object]]:
+    width, height = args.res
+    scene = thesis_scene(step, args.seed)
+    tris = scene.triangles()
+    upload(r, scene)
+    cfg = frame_config(scene, width, height, spp=args.spp, accel="bvh", seed=args.seed, skips=args.skips)
+    r.configure(cfg)
+    first_frame_ms = float(r.render(1).wall_ms[0])  # includes lavapipe's JIT
+    if args.warmup:
+        r.render(args.warmup)
+    position, normal = r.read_gbuffer()
+    ours_shadow = r.read_shadow()
+    counts = r.count_tests()
+    stats = r.scene_stats()
+    applied = [s for s in cfg.skips if s != "enclosure" or stats.enclosure_skip_applied]
+    surface, origins, targets = shadow_segments(
+        position, normal, spp=cfg.spp, seed=cfg.seed, center=cfg.light_center, radius=cfg.light_radius,
+        offset=cfg.shadow_offset, sampler=cfg.sampler,
+    )  # fmt: skip
+    shadow_rays = peers.segment_rays(origins, targets)
+    if len(shadow_rays) != counts.shadow_rays:
+        raise RuntimeError(f"step {step}: {len(shadow_rays)} segments from the G-buffer but the shader counted "
+                           f"{counts.shadow_rays} shadow rays")  # fmt: skip
+    primary = peers.camera_segment_rays(cfg.eye, camera_rays(cfg.eye, cfg.target, cfg.up, cfg.fov_y_deg,
+                                                             width=width, height=height))  # fmt: skip
+
+    tracers: list[peers.Tracer] = []
+    queries: dict[str, tuple[peers.Query, peers.Query]] = {}
+    first_ms: dict[str, float] = {}
+    answers: dict[str, tuple[object, object]] = {}
+    for name in args.peers:
+        tracer = peers.make_tracer(name, scene.vertices, scene.faces, threads=args.threads)
+        occ, hit = tracer.occlusion(shadow_rays), tracer.closest(primary)
+        first_ms[name], occ_res = _timed(occ.run)  # includes any JIT compilation
+        _, hit_res = _timed(hit.run)
+        answers[name] = (occ_res, hit_res)
+        for _ in range(args.warmup):
+            occ.run()
+            hit.run()
+        tracers.append(tracer)
+        queries[name] = (occ, hit)
+
+    times = {name: Times() for name in ["hybridvk", *args.peers]}
+    for _ in range(args.reps):  # interleaved: load drift hits every tool alike
+        t = r.render(1)
+        times["hybridvk"].shadow.append(float(t.shadow_ms[0]))
+        times["hybridvk"].frame.append(float(t.wall_ms[0]))
+        times["hybridvk"].primary.append(float(t.raster_ms[0]))
+        for name, (occ, hit) in queries.items():
+            times[name].shadow.append(_timed(occ.run)[0])
+            times[name].primary.append(_timed(hit.run)[0])
+            times[name].frame.append(times[name].shadow[-1] + times[name].primary[-1])
+
+    # Cross-checks, untimed. Reference: every segment of random surface pixels, as many as the
+    # pair budget allows (a brute-force float64 test of each segment against every triangle).
+    pixels = len(origins)
+    n_check = max(1, min(pixels, args.check_pixels, int(args.check_pairs // (cfg.spp * len(tris)))))
+    pick = np.sort(np.random.default_rng(args.seed).choice(pixels, n_check, replace=False))
+    ref_flags = shadow_first_blockers(tris, origins[pick], targets[pick]) >= 0  # (n_check, spp)
+    ours_factor = ours_shadow[surface].astype(np.float64)
+    tolerance = 1e-3 * scene.extent()
+
+    base = {"device": r.device.name, "driver": r.device.driver, "width": width, "height": height, "step": step,
+            "triangles": scene.triangle_count, "spp": cfg.spp, "seed": cfg.seed, "surface_pixels": pixels,
+            "shadow_rays": len(shadow_rays), "primary_rays": len(primary), "check_pixels": n_check,
+            "reps": args.reps, "warmup": args.warmup, **stamp}  # fmt: skip
+    ours = times["hybridvk"]
+    ours_mrays = len(shadow_rays) / (_median(ours.shadow) * 1e3)
+    ours_fps = 1000.0 / _median(ours.frame)
+    rows: list[dict[str, object]] = [{
+        **base, "tool": "hybridvk",
+        "version": f"accel bvh, skips {'+'.join(applied) or '-'}",
+        "threads": int(os.environ.get("LP_NUM_THREADS", os.cpu_count() or 1)), "rays_cast": counts.rays_cast,
+        "build_ms": stats.bvh_build_ms, "first_query_ms": first_frame_ms, "shadow_ms": _median(ours.shadow),
+        "shadow_ms_min": min(ours.shadow), "shadow_ms_max": max(ours.shadow), "mrays_per_s": ours_mrays,
+        "primary_ms": _median(ours.primary), "frame_ms": _median(ours.frame), "fps": ours_fps,
+        "mrays_vs_ours": 1.0, "fps_vs_ours": 1.0,
+        "pixels_vs_reference": peers.factor_disagreement(ours_factor[pick], ref_flags.mean(axis=1), cfg.spp),
+    }]  # fmt: skip
+    for tracer in tracers:
+        occ, hit = queries[tracer.name]
+        occ_res, hit_res = answers[tracer.name]
+        flags = occ.read(occ_res)
+        tm = times[tracer.name]
+        mrays = len(shadow_rays) / (_median(tm.shadow) * 1e3)
+        fps = 1000.0 / _median(tm.frame)
+        rows.append({
+            **base, "tool": tracer.name, "version": tracer.version, "threads": tracer.threads,
+            "rays_cast": len(shadow_rays), "build_ms": tracer.build_ms, "first_query_ms": first_ms[tracer.name],
+            "shadow_ms": _median(tm.shadow), "shadow_ms_min": min(tm.shadow), "shadow_ms_max": max(tm.shadow),
+            "mrays_per_s": mrays, "primary_ms": _median(tm.primary), "frame_ms": _median(tm.frame), "fps": fps,
+            "mrays_vs_ours": mrays / ours_mrays, "fps_vs_ours": fps / ours_fps,
+            "segments_vs_reference": peers.flag_disagreement(flags.reshape(pixels, cfg.spp)[pick], ref_flags),
+            "pixels_vs_reference": peers.factor_disagreement(
+                peers.pixel_factors(flags, cfg.spp)[pick], ref_flags.mean(axis=1), cfg.spp),
+            "pixels_vs_ours": peers.factor_disagreement(peers.pixel_factors(flags, cfg.spp), ours_factor, cfg.spp),
+            "primary_vs_gbuffer": peers.primary_mismatch(hit.read(hit_res), primary, position, tolerance),
+        })  # fmt: skip
+    return rows
+
+
+def _fraction(row: dict[str, object], key: str) -> str:
+    v = row.get(key, "")
+    return f"{float(str(v)):.2e}" if v != "" else "-"
+
+
+def table(rows: list[dict[str, object]]) -> str:
+    """Ours vs each peer: the peers' rows carry ours / theirs; ours carries issue 3's quoted figures."""
+    headers = ["step", "triangles", "tool", "thr", "build_ms", "shadow_ms", "Mrays/s", "ours/tool", "FPS",
+               "ours/tool FPS", "seg!=ref", "px!=ref", "px!=ours", "prim!=gbuf", "issue3 Mrays/s",
+               "issue3 FPS"]  # fmt: skip
+    body = []
+    for row in rows:
+        quoted = ISSUE3_QUOTED.get(int(str(row["step"])), (float("nan"), float("nan")))
+        ours = row["tool"] == "hybridvk"
+        body.append([row["step"], row["triangles"], row["tool"], row["threads"], row["build_ms"], row["shadow_ms"],
+                     row["mrays_per_s"], "" if ours else 1.0 / float(str(row["mrays_vs_ours"])), row["fps"],
+                     "" if ours else 1.0 / float(str(row["fps_vs_ours"])),
+                     *(_fraction(row, k) for k in ("segments_vs_reference", "pixels_vs_reference", "pixels_vs_ours",
+                                                   "primary_vs_gbuffer")),
+                     *(quoted if ours else ("", ""))])  # fmt: skip
+    return format_table(headers, body)
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = parse_args(sys.argv[1:] if argv is None else argv)
+        for name in args.peers:
+            peers.check_available(name)  # before any device work: one line if a peer is missing
+        os.environ.setdefault("LP_NUM_THREADS", str(args.threads))  # read when lavapipe starts
+        stamp = {"commit": source_commit(), "date": utc_now()}
+        rows: list[dict[str, object]] = []
+        # HYBRIDVK_DEVICE and HYBRIDVK_VALIDATION apply as in `hybridvk bench`.
+        with _open_renderer(args.device) as r:
+            for step in (int(s) for s in args.steps):
+                print(f"step {step} ...", file=sys.stderr, flush=True)
+                rows += run_step(r, step, args, stamp)
+                gc.collect()  # the step's peer scenes go before the next, larger one
+            _validation_clean(r)
+        path = args.out / f"peers-{stamp['date'].replace(':', '').replace('-', '')}.csv"
+        write_csv(rows, path, COLUMNS)
+        print(f"{rows[0]['device']} ({rows[0]['driver']}), {args.res[0]}x{args.res[1]}, spp {args.spp}, "
+              f"median of {args.reps} interleaved rounds, commit {stamp['commit']}")  # fmt: skip
+        print(table(rows))
+        print(f"\nwrote {path}", file=sys.stderr)
+        return 0
+    except (UsageError, SceneError) as e:
+        print(f"bench_peers: error: {e}", file=sys.stderr)
+        return 2
+    except peers.PeerUnavailable as e:
+        print(f"bench_peers: error: {e}", file=sys.stderr)
+        return 1
+    except NativeError as e:
+        print(f"bench_peers: error: {e}", file=sys.stderr)
+        return 2 if e.status in (HVK_ERROR_INVALID_ARGUMENT, HVK_ERROR_UNSUPPORTED) else 1
+    except (OSError, RuntimeError, MemoryError) as e:
+        print(f"bench_peers: error: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("bench_peers: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
