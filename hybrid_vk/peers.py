@@ -16,9 +16,11 @@ peer's array types stay out of the timings.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from importlib import metadata
 from types import ModuleType
@@ -129,6 +131,36 @@ def _import(module: str, package: str) -> ModuleType:
         ) from None
 
 
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """Silences file descriptor 2: drjit's C core prints its own lines when libLLVM is missing,
+    and our one-line error already carries the reason."""
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def _mitsuba() -> tuple[ModuleType, ModuleType]:
+    """mitsuba and drjit, with the LLVM variant set."""
+    with _quiet_stderr():
+        dr = _import("drjit", "drjit")
+        mi = _import("mitsuba", "mitsuba")
+        try:
+            mi.set_variant(MITSUBA_VARIANT)
+        except (ImportError, AttributeError) as e:
+            # drjit finds libLLVM on its own (Debian: /usr/lib/x86_64-linux-gnu/libLLVM-15.so.1).
+            raise PeerUnavailable(
+                f"mitsuba variant {MITSUBA_VARIANT} unavailable ({' '.join(str(e).split())}); "
+                "set DRJIT_LIBLLVM_PATH to a libLLVM shared library"
+            ) from None
+    return mi, dr
+
+
 def _ms_since(t0: float) -> float:
     return (time.perf_counter() - t0) * 1e3
 
@@ -179,16 +211,7 @@ class MitsubaTracer:
     name = "mitsuba"
 
     def __init__(self, vertices: npt.ArrayLike, faces: npt.ArrayLike, *, threads: int) -> None:
-        mi = _import("mitsuba", "mitsuba")
-        dr = _import("drjit", "drjit")
-        try:
-            mi.set_variant(MITSUBA_VARIANT)
-        except (ImportError, AttributeError) as e:
-            # drjit finds libLLVM on its own (Debian: /usr/lib/x86_64-linux-gnu/libLLVM-15.so.1).
-            raise PeerUnavailable(
-                f"mitsuba variant {MITSUBA_VARIANT} unavailable ({' '.join(str(e).split())}); "
-                "set DRJIT_LIBLLVM_PATH to a libLLVM shared library"
-            ) from None
+        mi, dr = _mitsuba()
         self._mi, self._dr = mi, dr
         dr.set_thread_count(threads)
         self.threads = int(dr.thread_count())
@@ -293,10 +316,14 @@ TRACERS: dict[str, Callable[..., Tracer]] = {
 
 
 def check_available(name: str) -> None:
-    """Raises PeerUnavailable unless the peer's packages import (without building anything)."""
-    modules = {"open3d": ["open3d"], "mitsuba": ["mitsuba", "drjit"], "embreex": ["embreex.rtcore_scene"]}
-    for module in modules[name]:
-        _import(module, name)
+    """Raises PeerUnavailable unless the peer's packages import (and, for Mitsuba, its LLVM variant
+    starts), without building anything."""
+    if name == "mitsuba":
+        _mitsuba()
+    elif name in TRACERS:
+        _import({"open3d": "open3d", "embreex": "embreex.rtcore_scene"}[name], name)
+    else:
+        raise PeerUnavailable(f"unknown peer {name!r}: choose from {', '.join(PEERS)}")
 
 
 def make_tracer(name: str, vertices: npt.ArrayLike, faces: npt.ArrayLike, *, threads: int) -> Tracer:

@@ -45,8 +45,8 @@ from hybrid_vk.report import format_table, write_csv
 from hybrid_vk.scene import MAX_STEP, SceneError, frame_config, thesis_scene, upload
 
 COLUMNS = [
-    "device", "driver", "tool", "version", "threads", "width", "height", "step", "triangles", "spp", "seed",
-    "surface_pixels", "shadow_rays", "rays_cast", "primary_rays", "build_ms", "first_query_ms",
+    "device", "driver", "tool", "version", "threads", "cores_busy", "width", "height", "step", "triangles", "spp",
+    "seed", "surface_pixels", "shadow_rays", "rays_cast", "primary_rays", "build_ms", "first_query_ms",
     "shadow_ms", "shadow_ms_min", "shadow_ms_max", "mrays_per_s", "primary_ms", "frame_ms", "fps",
     "mrays_vs_ours", "fps_vs_ours", "check_pixels", "segments_vs_reference", "pixels_vs_reference",
     "pixels_vs_ours", "primary_vs_gbuffer", "reps", "warmup", "commit", "date",
@@ -100,6 +100,16 @@ class Times:
     shadow: list[float] = field(default_factory=list)
     primary: list[float] = field(default_factory=list)
     frame: list[float] = field(default_factory=list)
+    cores: list[float] = field(default_factory=list)  # process CPU time / wall time of the shadow query
+
+
+def _cores(run: Callable[[], object]) -> tuple[float, float]:
+    """(wall ms, cores busy) of one call: process CPU time over wall time, which shows whether a
+    tool really ran on the threads it was given (lavapipe's workers are threads of this process)."""
+    c0, t0 = time.process_time(), time.perf_counter()
+    run()
+    wall = time.perf_counter() - t0
+    return wall * 1e3, (time.process_time() - c0) / wall if wall > 0 else float("nan")
 
 
 def _timed(run: Callable[[], object]) -> tuple[float, object]:
@@ -156,12 +166,16 @@ def run_step(r: Renderer, step: int, args: argparse.Namespace, stamp: dict[str, 
 
     times = {name: Times() for name in ["hybridvk", *args.peers]}
     for _ in range(args.reps):  # interleaved: load drift hits every tool alike
+        c0 = time.process_time()
         t = r.render(1)
+        times["hybridvk"].cores.append((time.process_time() - c0) / (float(t.wall_ms[0]) * 1e-3))
         times["hybridvk"].shadow.append(float(t.shadow_ms[0]))
         times["hybridvk"].frame.append(float(t.wall_ms[0]))
         times["hybridvk"].primary.append(float(t.raster_ms[0]))
         for name, (occ, hit) in queries.items():
-            times[name].shadow.append(_timed(occ.run)[0])
+            ms, cores = _cores(occ.run)
+            times[name].shadow.append(ms)
+            times[name].cores.append(cores)
             times[name].primary.append(_timed(hit.run)[0])
             times[name].frame.append(times[name].shadow[-1] + times[name].primary[-1])
 
@@ -181,36 +195,64 @@ def run_step(r: Renderer, step: int, args: argparse.Namespace, stamp: dict[str, 
     ours = times["hybridvk"]
     ours_mrays = len(shadow_rays) / (_median(ours.shadow) * 1e3)
     ours_fps = 1000.0 / _median(ours.frame)
-    rows: list[dict[str, object]] = [{
-        **base, "tool": "hybridvk",
+    ours_row: dict[str, object] = {
+        **base,
+        "tool": "hybridvk",
         "version": f"accel bvh, skips {'+'.join(applied) or '-'}",
-        "threads": int(os.environ.get("LP_NUM_THREADS", os.cpu_count() or 1)), "rays_cast": counts.rays_cast,
-        "build_ms": stats.bvh_build_ms, "first_query_ms": first_frame_ms, "shadow_ms": _median(ours.shadow),
-        "shadow_ms_min": min(ours.shadow), "shadow_ms_max": max(ours.shadow), "mrays_per_s": ours_mrays,
-        "primary_ms": _median(ours.primary), "frame_ms": _median(ours.frame), "fps": ours_fps,
-        "mrays_vs_ours": 1.0, "fps_vs_ours": 1.0,
+        "threads": int(os.environ.get("LP_NUM_THREADS", os.cpu_count() or 1)),
+        "cores_busy": _median(ours.cores),  # over the whole frame
+        "rays_cast": counts.rays_cast,
+        "build_ms": stats.bvh_build_ms,
+        "first_query_ms": first_frame_ms,
+        "shadow_ms": _median(ours.shadow),
+        "shadow_ms_min": min(ours.shadow),
+        "shadow_ms_max": max(ours.shadow),
+        "mrays_per_s": ours_mrays,
+        "primary_ms": _median(ours.primary),
+        "frame_ms": _median(ours.frame),
+        "fps": ours_fps,
+        "mrays_vs_ours": 1.0,
+        "fps_vs_ours": 1.0,
         "pixels_vs_reference": peers.factor_disagreement(ours_factor[pick], ref_flags.mean(axis=1), cfg.spp),
-    }]  # fmt: skip
+    }
+    rows = [ours_row]
     for tracer in tracers:
         occ, hit = queries[tracer.name]
         occ_res, hit_res = answers[tracer.name]
         flags = occ.read(occ_res)
+        factors = peers.pixel_factors(flags, cfg.spp)
         tm = times[tracer.name]
         mrays = len(shadow_rays) / (_median(tm.shadow) * 1e3)
         fps = 1000.0 / _median(tm.frame)
-        rows.append({
-            **base, "tool": tracer.name, "version": tracer.version, "threads": tracer.threads,
-            "rays_cast": len(shadow_rays), "build_ms": tracer.build_ms, "first_query_ms": first_ms[tracer.name],
-            "shadow_ms": _median(tm.shadow), "shadow_ms_min": min(tm.shadow), "shadow_ms_max": max(tm.shadow),
-            "mrays_per_s": mrays, "primary_ms": _median(tm.primary), "frame_ms": _median(tm.frame), "fps": fps,
-            "mrays_vs_ours": mrays / ours_mrays, "fps_vs_ours": fps / ours_fps,
-            "segments_vs_reference": peers.flag_disagreement(flags.reshape(pixels, cfg.spp)[pick], ref_flags),
-            "pixels_vs_reference": peers.factor_disagreement(
-                peers.pixel_factors(flags, cfg.spp)[pick], ref_flags.mean(axis=1), cfg.spp),
-            "pixels_vs_ours": peers.factor_disagreement(peers.pixel_factors(flags, cfg.spp), ours_factor, cfg.spp),
-            "primary_vs_gbuffer": peers.primary_mismatch(hit.read(hit_res), primary, position, tolerance),
-        })  # fmt: skip
+        rows.append(
+            {
+                **base,
+                "tool": tracer.name,
+                "version": tracer.version,
+                "threads": tracer.threads,
+                "cores_busy": _median(tm.cores),  # over the shadow query
+                "rays_cast": len(shadow_rays),
+                "build_ms": tracer.build_ms,
+                "first_query_ms": first_ms[tracer.name],
+                "shadow_ms": _median(tm.shadow),
+                "shadow_ms_min": min(tm.shadow),
+                "shadow_ms_max": max(tm.shadow),
+                "mrays_per_s": mrays,
+                "primary_ms": _median(tm.primary),
+                "frame_ms": _median(tm.frame),
+                "fps": fps,
+                "mrays_vs_ours": mrays / ours_mrays,
+                "fps_vs_ours": fps / ours_fps,
+                "segments_vs_reference": peers.flag_disagreement(flags.reshape(pixels, cfg.spp)[pick], ref_flags),
+                "pixels_vs_reference": peers.factor_disagreement(factors[pick], ref_flags.mean(axis=1), cfg.spp),
+                "pixels_vs_ours": peers.factor_disagreement(factors, ours_factor, cfg.spp),
+                "primary_vs_gbuffer": peers.primary_mismatch(hit.read(hit_res), primary, position, tolerance),
+            }
+        )
     return rows
+
+
+CHECKS = ("segments_vs_reference", "pixels_vs_reference", "pixels_vs_ours", "primary_vs_gbuffer")
 
 
 def _fraction(row: dict[str, object], key: str) -> str:
@@ -220,18 +262,17 @@ def _fraction(row: dict[str, object], key: str) -> str:
 
 def table(rows: list[dict[str, object]]) -> str:
     """Ours vs each peer: the peers' rows carry ours / theirs; ours carries issue 3's quoted figures."""
-    headers = ["step", "triangles", "tool", "thr", "build_ms", "shadow_ms", "Mrays/s", "ours/tool", "FPS",
+    headers = ["step", "triangles", "tool", "thr", "busy", "build_ms", "shadow_ms", "Mrays/s", "ours/tool", "FPS",
                "ours/tool FPS", "seg!=ref", "px!=ref", "px!=ours", "prim!=gbuf", "issue3 Mrays/s",
                "issue3 FPS"]  # fmt: skip
     body = []
     for row in rows:
         quoted = ISSUE3_QUOTED.get(int(str(row["step"])), (float("nan"), float("nan")))
         ours = row["tool"] == "hybridvk"
-        body.append([row["step"], row["triangles"], row["tool"], row["threads"], row["build_ms"], row["shadow_ms"],
-                     row["mrays_per_s"], "" if ours else 1.0 / float(str(row["mrays_vs_ours"])), row["fps"],
-                     "" if ours else 1.0 / float(str(row["fps_vs_ours"])),
-                     *(_fraction(row, k) for k in ("segments_vs_reference", "pixels_vs_reference", "pixels_vs_ours",
-                                                   "primary_vs_gbuffer")),
+        ratios = ("", "") if ours else tuple(1.0 / float(str(row[k])) for k in ("mrays_vs_ours", "fps_vs_ours"))
+        checks = [_fraction(row, k) for k in CHECKS]
+        body.append([row["step"], row["triangles"], row["tool"], row["threads"], row["cores_busy"], row["build_ms"],
+                     row["shadow_ms"], row["mrays_per_s"], ratios[0], row["fps"], ratios[1], *checks,
                      *(quoted if ours else ("", ""))])  # fmt: skip
     return format_table(headers, body)
 
