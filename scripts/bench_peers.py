@@ -1,7 +1,8 @@
 """Issue 3's side-by-side: our shadow pass and frame against CPU peer ray tracers, in one process,
 on the same rays.
 
-For each step of the thesis scene it renders our frame (accel bvh, default skips), reads the
+For each step of the thesis scene it renders our frame (accel bvh, --skips as in `hybridvk
+bench`, default auto: enclosure + horizon), reads the
 G-buffer back and rebuilds from it the exact shadow segments shadow.comp casts
 (reference.shadow_segments). Each peer then traces those segments as occlusion queries, and the
 camera's primary rays (reference.camera_rays) as closest-hit queries. Timed runs are interleaved
@@ -21,6 +22,9 @@ against our shadow image, each peer's flags and our factors against the float64 
 G-buffer. Writes results/peers-<UTC timestamp>.csv (atomically) and prints ours vs each peer.
 
     .venv/bin/python scripts/bench_peers.py --steps 1,5,7,10 --res 640x480 --peers open3d,mitsuba,embreex
+    .venv/bin/python scripts/bench_peers.py --skips enclosure ...   # ours without the horizon skip
+
+Peers need the optional extra (pip install '.[peers]'); a missing one is a one-line error.
 """
 
 from __future__ import annotations
