@@ -1,10 +1,9 @@
 """Issue 3's side-by-side: our shadow pass and frame against CPU peer ray tracers, in one process,
 on the same rays.
 
-For each step of the thesis scene it renders our frame (accel bvh, --skips as in `hybridvk
-bench`, default auto: enclosure + horizon), reads the
-G-buffer back and rebuilds from it the exact shadow segments shadow.comp casts
-(reference.shadow_segments). Each peer then traces those segments as occlusion queries, and the
+For each step of the thesis scene it renders our frame (accel bvh; --skips as in `hybridvk bench`,
+default auto: enclosure + horizon), reads the G-buffer back and rebuilds from it the exact shadow
+segments shadow.comp casts (reference.shadow_segments). Each peer then traces those segments as occlusion queries, and the
 camera's primary rays (reference.camera_rays) as closest-hit queries. Timed runs are interleaved
 round by round (ours, then each peer), so drift in machine load hits every tool alike; each
 figure is a median over --reps rounds after --warmup rounds.
