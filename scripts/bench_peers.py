@@ -3,10 +3,10 @@ on the same rays.
 
 For each step of the thesis scene it renders our frame (accel bvh; --skips as in `hybridvk bench`,
 default auto: enclosure + horizon), reads the G-buffer back and rebuilds from it the exact shadow
-segments shadow.comp casts (reference.shadow_segments). Each peer then traces those segments as occlusion queries, and the
-camera's primary rays (reference.camera_rays) as closest-hit queries. Timed runs are interleaved
-round by round (ours, then each peer), so drift in machine load hits every tool alike; each
-figure is a median over --reps rounds after --warmup rounds.
+segments shadow.comp casts (reference.shadow_segments). Each peer then traces those segments as
+occlusion queries, and the camera's primary rays (reference.camera_rays) as closest-hit queries.
+Timed runs are interleaved round by round (ours, then each peer), so drift in machine load hits
+every tool alike; each figure is a median over --reps rounds after --warmup rounds.
 
   shadow Mrays/s = surface pixels x spp / shadow time (issue 3's effective rate; rays our horizon
                    skip answers without casting count, as in `hybridvk bench`)
