@@ -115,6 +115,16 @@ def choices(allowed: Sequence[str], what: str) -> Callable[[str], list[str]]:
     return parse
 
 
+def power_of_two(lo: int, hi: int, what: str) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        value = int_in(lo, hi, what)(text)
+        if value & (value - 1):
+            raise UsageError(f"{what} {text}: must be a power of two (a whole Sobol net)")
+        return value
+
+    return parse
+
+
 def spp_list(text: str) -> list[int]:
     """'1,2,4' or a geometric run '1,2,4,...,256' (the ratio of the two values before '...')."""
     parts = [p.strip() for p in text.split(",")]
@@ -215,7 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="independent seeds per configuration, for error statistics (default 4)")  # fmt: skip
     a.add_argument("--frames", type=int_in(1, 1000, "--frames"), default=3, help="timed frames (default 3)")
     a.add_argument("--accel", choices=list(ACCEL_MODES), default="bvh", help="acceleration mode (default bvh)")
-    a.add_argument("--reference-samples", type=int_in(64, 1 << 20, "--reference-samples"), default=4096,
+    a.add_argument("--reference-samples", type=power_of_two(64, 1 << 20, "--reference-samples"), default=4096,
                    help="converged reference: cone samples per pixel per scramble (default 4096)")  # fmt: skip
     a.add_argument("--no-cache", action="store_true", help="recompute the reference even if cached")
     a.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
@@ -364,7 +374,7 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
         upload(r, scene)
         surface = accuracy.render_surface(r, scene, spec)
         ref = converged_reference(scene, surface.position, surface.normal, samples=args.reference_samples,
-                                  cache_dir=None if not args.no_cache else False)  # fmt: skip
+                                  cache=not args.no_cache)  # fmt: skip
         print(f"hybridvk: reference: {ref.samples} cone samples per pixel, estimated RMS error "
               f"{ref.error_rms:.2e}, {ref.exact_pixels} pixels exact, "
               f"{'from cache' if ref.cached else f'{ref.seconds:.1f} s'}", file=sys.stderr)  # fmt: skip

@@ -103,7 +103,7 @@ class _SceneStats(ctypes.Structure):
         ("device_bytes", ctypes.c_uint64),
         ("device_peak_bytes", ctypes.c_uint64),
         ("enclosure_skip_applied", ctypes.c_uint32),
-        ("reserved", ctypes.c_uint32),
+        ("bvh_reused", ctypes.c_uint32),
     ]
 
 
@@ -313,6 +313,7 @@ class SceneStats:
     device_bytes: int
     device_peak_bytes: int
     enclosure_skip_applied: int
+    bvh_reused: int
 
 
 @dataclass(frozen=True)

@@ -381,10 +381,51 @@ bool Renderer::enclosure_skip_exact(const hvk_config& cfg) const {
     return true;
 }
 
+// 64-bit content hash of the triangles a BVH is built from (splitmix64 steps over 8-byte words):
+// a small fraction of a build's time, and a BVH is only reused for bytes that hash alike.
+uint64_t content_hash(const std::vector<ShadowTriangle>& tris, uint32_t enclosure_triangles) {
+    auto mix = [](uint64_t h, uint64_t v) {
+        h ^= v + 0x9e3779b97f4a7c15ull + (h << 6) + (h >> 2);
+        h ^= h >> 30;
+        h *= 0xbf58476d1ce4e5b9ull;
+        h ^= h >> 27;
+        h *= 0x94d049bb133111ebull;
+        return h ^ (h >> 31);
+    };
+    uint64_t h = mix(tris.size(), enclosure_triangles);
+    const auto* bytes = reinterpret_cast<const unsigned char*>(tris.data());
+    const size_t n = tris.size() * sizeof(ShadowTriangle);
+    for (size_t i = 0; i + 8 <= n; i += 8) {
+        uint64_t word;
+        std::memcpy(&word, bytes + i, 8);
+        h = mix(h, word);
+    }
+    return h;
+}
+
+std::shared_ptr<const Bvh> BvhCache::find(uint64_t hash) const {
+    for (const auto& [key, bvh] : entries_)
+        if (key == hash) return bvh;
+    return nullptr;
+}
+
+void BvhCache::add(uint64_t hash, std::shared_ptr<const Bvh> bvh) {
+    if (entries_.size() == kEntries) entries_.erase(entries_.begin());
+    entries_.emplace_back(hash, std::move(bvh));
+}
+
 void Renderer::ensure_bvh() {
     SceneBuffers& s = *scene_;
     if (s.bvh) return;
-    Bvh bvh = build_bvh(s.host_triangles, s.enclosure_triangles, s.triangle_count - s.enclosure_triangles);
+    const uint64_t hash = content_hash(s.host_triangles, s.enclosure_triangles);
+    std::shared_ptr<const Bvh> cached = bvh_cache_.find(hash);
+    const bool reused = cached != nullptr;
+    if (!reused) {
+        cached = std::make_shared<const Bvh>(
+            build_bvh(s.host_triangles, s.enclosure_triangles, s.triangle_count - s.enclosure_triangles));
+        bvh_cache_.add(hash, cached);
+    }
+    const Bvh& bvh = *cached;
     // Triangles in leaf order behind the enclosure's, which stay in place (trace.glsl tests them).
     std::vector<ShadowTriangle> ordered(s.host_triangles.begin(), s.host_triangles.begin() + s.enclosure_triangles);
     std::vector<uint32_t> ids(s.enclosure_triangles);
@@ -404,6 +445,7 @@ void Renderer::ensure_bvh() {
     buffers->ids =
         make_uploaded_buffer(ctx_, ids.data(), ids.size() * sizeof(uint32_t), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     buffers->stats = bvh.stats;
+    buffers->reused = reused;
     s.bvh = std::move(buffers);
 }
 
@@ -418,6 +460,7 @@ hvk_scene_stats Renderer::scene_stats() const {
             out.bvh_leaves = b.leaves;
             out.bvh_depth = b.depth;
             out.bvh_bytes = b.bytes;
+            out.bvh_reused = scene_->bvh->reused ? 1u : 0u;
         }
     }
     out.enclosure_skip_applied = frame_ && frame_->skip_enclosure ? 1u : 0u;

@@ -31,14 +31,29 @@ struct SceneBuffers {
     double interior_clearance = 0;  // least distance of any other vertex to an enclosure plane
     std::vector<std::array<double, 4>> enclosure_planes;
 
-    // Built at the first --accel bvh configuration and kept for the scene's lifetime.
+    // Built at the first --accel bvh configuration and kept for the scene's lifetime; a scene
+    // with the same triangles (same content hash) as a recent one reuses its host BVH.
     std::vector<ShadowTriangle> host_triangles;
     struct BvhBuffers {
         Buffer nodes, triangles, ids;
         UniqueBufferView node_texels;
         BvhStats stats;
+        bool reused = false;  // taken from the renderer's cache rather than built for this scene
     };
     std::unique_ptr<BvhBuffers> bvh;
+};
+
+// Host BVHs of recent scenes by content hash, so that uploading the same geometry again (a
+// sweep that revisits a scene, a user re-rendering) skips the build. Small: a BVH is ~100 bytes
+// per triangle on the host.
+class BvhCache {
+ public:
+    std::shared_ptr<const Bvh> find(uint64_t hash) const;
+    void add(uint64_t hash, std::shared_ptr<const Bvh> bvh);
+
+ private:
+    static constexpr size_t kEntries = 4;
+    std::vector<std::pair<uint64_t, std::shared_ptr<const Bvh>>> entries_;  // most recent last
 };
 
 // Positions (count, 3 corners, xyz) as v0/e1/e2 records; a non-finite coordinate is refused,
@@ -80,6 +95,7 @@ class Renderer {
     UniqueBufferView empty_texel_view_;
     std::unique_ptr<SceneBuffers> scene_;
     std::unique_ptr<FrameResources> frame_;
+    BvhCache bvh_cache_;
 };
 
 }  // namespace hvk

@@ -287,3 +287,20 @@ def test_bad_workgroup_shape_refused(renderer: Renderer) -> None:
         with pytest.raises(NativeError) as e:
             renderer.configure(dataclasses.replace(frame_config(scene, 8, 8, accel="bvh"), shadow_group=group))
         assert "shadow workgroup" in str(e.value)
+
+
+def test_bvh_is_reused_for_the_same_triangles_only(renderer: Renderer) -> None:
+    """The renderer keeps recent BVHs by content hash: the same geometry uploaded again is not
+    rebuilt and traces the same; any changed coordinate means a new build."""
+    a, b = thesis_scene(3, seed=11), thesis_scene(2, seed=11)
+    shadows = []
+    for scene, reused in ((a, 0), (b, 0), (a, 1)):
+        upload(renderer, scene)
+        shadow, _ = _frame(renderer, scene, "bvh")
+        shadows.append(shadow)
+        assert renderer.scene_stats().bvh_reused == reused
+    assert np.array_equal(shadows[0], shadows[2])
+    moved = dataclasses.replace(a, vertices=(a.vertices + np.array([0.0, 1e-3, 0.0])).astype(np.float32))
+    upload(renderer, moved)
+    _frame(renderer, moved, "bvh")
+    assert renderer.scene_stats().bvh_reused == 0

@@ -97,7 +97,7 @@ typedef struct hvk_scene_stats {
     uint64_t device_bytes;           /* device memory allocated now */
     uint64_t device_peak_bytes;      /* most ever allocated at once by this context */
     uint32_t enclosure_skip_applied; /* the current configuration skips the enclosure (proven exact) */
-    uint32_t reserved;
+    uint32_t bvh_reused; /* the BVH came from the renderer's cache (same triangles as a recent scene): not rebuilt */
 } hvk_scene_stats;
 
 /* A BVH as built for the device, for inspection: nodes (node_count * 16 floats, the layout of
