@@ -1,4 +1,4 @@
-"""The `hybridvk` command: bench, render, scene, info.
+"""The `hybridvk` command: bench, render, reference, scene, info.
 
 Bad input is a one-line error on stderr and exit code 2; runtime failures exit 1. Only tables
 and summaries go to stdout; progress goes to stderr, and only to a terminal.
@@ -103,6 +103,16 @@ def int_in(lo: int, hi: int, what: str) -> Callable[[str], int]:
     return parse
 
 
+def power_of_two(hi: int, what: str) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        v = int_in(1, hi, what)(text)
+        if v & (v - 1):
+            raise UsageError(f"bad {what} {v}: must be a power of two")
+        return v
+
+    return parse
+
+
 def choices(allowed: Sequence[str], what: str) -> Callable[[str], list[str]]:
     def parse(text: str) -> list[str]:
         items = [t.strip() for t in text.split(",") if t.strip()]
@@ -163,6 +173,19 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--shadow-out", type=Path, help="shadow factor, float32 HxW .npy")
     r.add_argument("--gbuffer-out", type=Path, help="G-buffer .npz: position, normal (HxWx3), hit (HxW)")
     _add_common(r)
+
+    c = sub.add_parser("reference", help="the converged float64 true shadow factor of a view (CPU, cached)")
+    c.add_argument("--res", type=resolution, default=(320, 240), help="WxH (default 320x240)")
+    c.add_argument("--step", type=int_in(1, MAX_STEP, "--step"), default=4, help="thesis scene step (default 4)")
+    c.add_argument("--mesh", type=Path, help="place this mesh in the room instead of the boxes")
+    c.add_argument("--out", type=Path, required=True, help="float64 HxW .npy (NaN where no surface)")
+    c.add_argument("--samples", type=power_of_two(1 << 20, "--samples"), default=4096,
+                   help="Sobol cone samples per pixel per scramble, a power of two (default 4096)")  # fmt: skip
+    c.add_argument("--seed", type=int_in(0, 2**32 - 1, "--seed"), default=1,
+                   help="scene seed, as bench and render (default 1); also seeds the scrambles")  # fmt: skip
+    c.add_argument("--device", help="device for the G-buffer raster pass (as bench)")
+    c.add_argument("--no-cache", action="store_true", help="neither read nor write the cache "
+                   "($HYBRIDVK_CACHE, default ~/.cache/hybridvk/reference)")  # fmt: skip
 
     s = sub.add_parser("scene", help="build a scene and export it")
     s.add_argument("--step", type=int_in(1, MAX_STEP, "--step"), default=1)
@@ -293,6 +316,38 @@ def _save_gbuffer(
         np.savez(fh, position=position, normal=normal, hit=hit)
 
 
+def cmd_reference(args: argparse.Namespace) -> int:
+    from .converged import converged_reference
+
+    _check_out_suffix(args.out, ".npy", "--out")
+    scene = _scene_factory(args.mesh, args.step, args.seed)()
+    width, height = args.res
+    with _open_renderer(args.device) as r:
+        _check_resolutions(r, [args.res])
+        upload(r, scene)
+        r.configure(frame_config(scene, width, height, spp=1, accel="bvh", seed=args.seed))
+        r.render(1)
+        position, normal = r.read_gbuffer()
+        _validation_clean(r)
+    bar = Progress(1)
+
+    def on_progress(done: int, total: int) -> None:
+        bar.total, bar.done = max(total, 1), done
+        bar.step("reference")
+
+    try:
+        ref = converged_reference(scene, position, normal, samples=args.samples, seed=args.seed,
+                                  cache=not args.no_cache, progress=on_progress)  # fmt: skip
+    finally:
+        bar.close()
+    atomic_write(args.out, lambda tmp: np.save(tmp, ref.factor))
+    timing = "from the cache" if ref.cached else f"{ref.seconds:.1f} s"
+    print(f"{scene.name} {width}x{height}: {ref.samples} samples x 2 scrambles, {timing}, "
+          f"{ref.exact_pixels}/{ref.surface_pixels} surface pixels exact, estimated RMS error "
+          f"{ref.error_rms:.2e} over the sampled ones -> {args.out}")  # fmt: skip
+    return 0
+
+
 def cmd_scene(args: argparse.Namespace) -> int:
     scene = _scene_factory(args.mesh, args.step, args.seed)()
     export_scene(scene, args.export)
@@ -332,7 +387,7 @@ def _validation_clean(r: Renderer) -> None:
         raise NativeError(1, f"{count} Vulkan validation message(s); first: {first.splitlines()[0] if first else ''}")
 
 
-VERBS = {"bench": cmd_bench, "render": cmd_render, "scene": cmd_scene, "info": cmd_info}
+VERBS = {"bench": cmd_bench, "render": cmd_render, "reference": cmd_reference, "scene": cmd_scene, "info": cmd_info}
 
 
 def _attach_dash_values(argv: Sequence[str]) -> list[str]:
