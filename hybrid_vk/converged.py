@@ -60,6 +60,7 @@ CHUNK_SAMPLES = 1 << 19  # pixel samples per NumPy step: keeps each (pixels, sam
 class ConvergedReference:
     factor: F64  # (H, W) true shadow factor, mean of the two scrambles; NaN where no surface
     std_error: F64  # (H, W) |a - b| / 2, the estimated standard error of factor; 0 exact, NaN no surface
+    exact: Bool  # (H, W) surface pixels answered without sampling
     error_rms: float  # RMS over sampled pixels of (a - b) / 2: the RMS error of `factor`
     error_rms_single: float  # RMS(a - b) / sqrt(2): the RMS error of one scramble's estimate
     samples: int  # cone samples per pixel per scramble (factor uses twice as many)
@@ -455,7 +456,7 @@ def _load(path: Path, key: str) -> ConvergedReference | None:
             if str(z["key"]) != key:
                 return None
             return ConvergedReference(
-                factor=z["factor"], std_error=z["std_error"], error_rms=float(z["error_rms"]),
+                factor=z["factor"], std_error=z["std_error"], exact=z["exact"], error_rms=float(z["error_rms"]),
                 error_rms_single=float(z["error_rms_single"]), samples=int(z["samples"]), seed=int(z["seed"]),
                 seconds=0.0, cached=True, surface_pixels=int(z["surface_pixels"]),
                 exact_pixels=int(z["exact_pixels"]), key=key,
@@ -467,8 +468,8 @@ def _load(path: Path, key: str) -> ConvergedReference | None:
 def _store(path: Path, ref: ConvergedReference) -> None:
     def write(tmp: Path) -> None:
         with open(tmp, "wb") as fh:
-            np.savez(fh, key=ref.key, factor=ref.factor, std_error=ref.std_error, error_rms=ref.error_rms,
-                     error_rms_single=ref.error_rms_single, samples=ref.samples, seed=ref.seed,
+            np.savez(fh, key=ref.key, factor=ref.factor, std_error=ref.std_error, exact=ref.exact,
+                     error_rms=ref.error_rms, error_rms_single=ref.error_rms_single, samples=ref.samples, seed=ref.seed,
                      surface_pixels=ref.surface_pixels, exact_pixels=ref.exact_pixels)  # fmt: skip
 
     atomic_write(path, write)
@@ -536,10 +537,12 @@ def converged_reference(
     std_error = np.full((height, width), np.nan)
     factor[ys, xs] = 0.5 * (a + b)
     std_error[ys, xs] = np.abs(half_diff)
+    exact_map = np.zeros((height, width), dtype=bool)
+    exact_map[ys, xs] = exact
     rms = float(np.sqrt(np.mean(half_diff[sampled] ** 2))) if sampled.any() else 0.0
     ref = ConvergedReference(
-        factor=factor, std_error=std_error, error_rms=rms, error_rms_single=rms * np.sqrt(2.0), samples=samples,
-        seed=seed, seconds=time.perf_counter() - start, cached=False, surface_pixels=len(p),
+        factor=factor, std_error=std_error, exact=exact_map, error_rms=rms, error_rms_single=rms * np.sqrt(2.0),
+        samples=samples, seed=seed, seconds=time.perf_counter() - start, cached=False, surface_pixels=len(p),
         exact_pixels=int(exact.sum()), key=key,
     )  # fmt: skip
     if cache:

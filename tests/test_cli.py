@@ -15,8 +15,8 @@ import pytest
 from hybrid_vk.bench import CSV_COLUMNS
 
 
-def hybridvk(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, HYBRIDVK_VALIDATION="2", MESA_SHADER_CACHE_DISABLE="true")
+def hybridvk(args: list[str], cwd: Path, extra_env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, HYBRIDVK_VALIDATION="2", MESA_SHADER_CACHE_DISABLE="true", **(extra_env or {}))
     # cwd is a scratch folder so the installed package is imported, not the source tree.
     command = [sys.executable, "-m", "hybrid_vk.cli", *args]
     return subprocess.run(command, cwd=cwd, env=env, capture_output=True, check=False, text=True, timeout=300)
