@@ -153,6 +153,7 @@ class _Geometry:
     planes: F64  # (K, F, 4) outward unit normal, offset (n . x = offset on the face); padded with no-ops
     triangles: F64  # (K, T, 3, 3) v0, e1, e2 per triangle; padded with zeros (never hit)
     normals: F64  # (K, T, 3) unit geometric normal; 0 for padding
+    real: Bool  # (K, T) false for padding and zero-area triangles
     tolerance: float  # absolute
 
 
@@ -237,7 +238,8 @@ def _prepare(scene: Scene, points: F64, center: F64, radius: float) -> _Geometry
         triangles[o, :count, 1] = t[:, 1] - t[:, 0]
         triangles[o, :count, 2] = t[:, 2] - t[:, 0]
         normals[o, :count] = face_n[first : first + count]
-    return _Geometry(spheres, tested, convex, planes, triangles, normals, tol)
+    real = np.linalg.norm(normals, axis=2) > 0
+    return _Geometry(spheres, tested, convex, planes, triangles, normals, real, tol)
 
 
 # ---- one chunk of pixels ----
@@ -306,17 +308,24 @@ def _convex_hits(geo: _Geometry, obj: I64, p: F64, d: tuple[F64, F64, F64], tmax
     return out
 
 
+def _own_triangles(geo: _Geometry, obj: I64, p: F64, n: F64) -> Bool:
+    """(m, T) triangles of object obj (per row) parallel to p's surface and through p: p's own plane."""
+    normals = geo.normals[obj]
+    parallel = np.abs(np.einsum("mtc,mc->mt", normals, n)) >= PARALLEL
+    through = np.abs(np.einsum("mtc,mtc->mt", normals, p[:, None, :] - geo.triangles[obj][:, :, 0])) <= geo.tolerance
+    out: Bool = parallel & through
+    return out
+
+
 def _triangle_hits(geo: _Geometry, obj: I64, p: F64, n: F64, d: tuple[F64, F64, F64], *, tmax: F64) -> Bool:
     """(m, N) segments hitting any triangle of object obj (Moller-Trumbore), p's own plane excepted."""
     tris = geo.triangles[obj]  # (m, T, 3, 3)
-    own = (np.abs(np.einsum("mtc,mc->mt", geo.normals[obj], n)) >= PARALLEL) & (
-        np.abs(np.einsum("mtc,mtc->mt", geo.normals[obj], p[:, None, :] - tris[:, :, 0])) <= geo.tolerance
-    )
+    own = _own_triangles(geo, obj, p, n)
     hit = np.zeros(tmax.shape, dtype=bool)
     dx, dy, dz = d
     with np.errstate(divide="ignore", invalid="ignore"):
         for k in range(tris.shape[1]):
-            use = ~own[:, k] & (np.abs(tris[:, k, 1]).sum(axis=1) > 0)
+            use = ~own[:, k] & geo.real[obj, k]
             if not use.any():
                 continue
             v0, e1, e2 = (tris[:, k, j][:, :, None] for j in range(3))  # (m, 3, 1)
@@ -391,8 +400,12 @@ def _pairs(geo: _Geometry, p: F64, n: F64, cone: _Cone) -> tuple[I64, I64, Bool]
     nearest = np.argmin(np.abs(height), axis=1)
     on_surface = solid & (np.abs(height).min(axis=1) <= geo.tolerance) & (height.min(axis=1) >= -geo.tolerance)
     outward = np.einsum("mc,mc->m", pl[np.arange(len(obj)), nearest, :3], n[pix]) > 0.0
+    solid &= ~on_surface
     keep = ~(on_surface & outward)
-    return pix[keep], obj[keep], (solid & ~on_surface)[keep]
+    # A triangle object all of whose triangles are p's own plane (a floor under p) cannot block.
+    tri = np.flatnonzero(keep & ~solid)
+    keep[tri] = (geo.real[obj[tri]] & ~_own_triangles(geo, obj[tri], p[pix[tri]], n[pix[tri]])).any(axis=1)
+    return pix[keep], obj[keep], solid[keep]
 
 
 def _chunk(

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 import pytest
+import trimesh
 from test_cli import assert_usage_error, hybridvk
 
 from hybrid_vk import reference as ref
@@ -35,19 +36,36 @@ def _quad(y: float, x0: float, x1: float) -> list[list[float]]:
     return [[x0, y, -HALF], [x1, y, -HALF], [x1, y, HALF], [x0, y, HALF]]
 
 
-def edge_scene(light: tuple[tuple[float, float, float], float] = ((0.0, 4.0, 0.0), 0.5)) -> Scene:
-    vertices = np.array(_quad(0.0, -HALF, HALF) + _quad(EDGE_HEIGHT, 0.0, HALF), dtype=np.float32)
-    faces = np.array([[0, 2, 1], [0, 3, 2], [4, 6, 5], [4, 7, 6]], dtype=np.int32)
+LightSpec = tuple[tuple[float, float, float], float]
+QUAD_FACES = [[0, 2, 1], [0, 3, 2]]
+
+
+def make_scene(parts: list[tuple[npt.ArrayLike, npt.ArrayLike]], light: LightSpec) -> Scene:
+    """One object per (vertices, faces) part; no enclosure."""
+    vertices = np.concatenate([np.asarray(v, dtype=np.float64) for v, _ in parts]).astype(np.float32)
+    offsets = np.cumsum([0] + [len(np.asarray(v)) for v, _ in parts])
+    faces = np.concatenate([np.asarray(f, dtype=np.int64) + o for (_, f), o in zip(parts, offsets, strict=False)])
+    counts = [len(np.asarray(f)) for _, f in parts]
+    ranges = np.stack([np.cumsum([0, *counts[:-1]]), counts], axis=1).astype(np.uint32)
     return Scene(
-        name="edge",
+        name="test",
         vertices=vertices,
-        faces=faces,
-        albedo=np.full((4, 3), 0.7, dtype=np.float32),
-        object_ranges=np.array([[0, 2], [2, 2]], dtype=np.uint32),
+        faces=faces.astype(np.int32),
+        albedo=np.full((len(faces), 3), 0.7, dtype=np.float32),
+        object_ranges=ranges,
         # Between receiver and occluder, looking straight down at the penumbra under the edge.
         camera=Camera((0.0, 0.5, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, -1.0), 60.0),
         light=Light(*light),
     )
+
+
+def edge_scene(light: LightSpec = ((0.0, 4.0, 0.0), 0.5)) -> Scene:
+    return make_scene([(_quad(0.0, -HALF, HALF), QUAD_FACES), (_quad(EDGE_HEIGHT, 0.0, HALF), QUAD_FACES)], light)
+
+
+def box(center: tuple[float, float, float], extents: tuple[float, float, float]) -> tuple[F64, npt.ArrayLike]:
+    mesh = trimesh.creation.box(extents=extents)  # closed, wound outward
+    return np.asarray(mesh.vertices) + center, np.asarray(mesh.faces)
 
 
 def edge_area(delta: F64, alpha: F64) -> F64:
@@ -135,6 +153,50 @@ def test_unoccluded_point_is_exactly_zero_and_covered_point_exactly_one() -> Non
     assert r2.factor[0, 0] == 1.0
     assert np.isnan(r2.factor[0, 1]) and np.isnan(r2.std_error[0, 1])
     assert (r2.surface_pixels, r2.exact_pixels) == (1, 1)
+
+
+def test_point_off_its_own_plane_is_not_self_shadowed() -> None:
+    """G-buffer points lie off their face by float32 rounding: on either side they must stay lit,
+    on a closed box (tested as a solid) and on an open quad (tested as triangles)."""
+    light = ((0.0, 4.0, 0.0), 0.5)
+    scene = make_scene([box((0.0, 0.5, 0.0), (1.0, 1.0, 1.0)), (_quad(0.0, -HALF, HALF), QUAD_FACES)], light)
+    eps = 1e-6 * scene.extent()
+    points = np.array([[0.1, 1 + eps, 0.2], [0.1, 1 - eps, 0.2], [-3, eps, 0.0], [-3, -eps, 0.0]])
+    pos, nrm = gbuffer(points)
+    r = converged(scene, pos, nrm, samples=256)
+    assert r.factor[0].tolist() == [0.0, 0.0, 0.0, 0.0]
+    # The receiver's big sphere keeps the box's points sampled; the receiver's points, whose own
+    # plane is all the receiver is, have nothing in reach and are answered without a ray.
+    assert r.exact[0].tolist() == [False, False, True, True]
+
+
+def test_light_straddling_the_horizon() -> None:
+    """A light half below p's tangent plane: the part below is blocked by p's own surface, a cap
+    fraction beyond a great circle (the horizon) at the axis's elevation delta. Without any other
+    object the answer is that closed form; with an object in reach it is sampled."""
+    center, radius = np.array([-3.0, 0.2, 0.0]), 0.5
+    p = np.array([[-6.0, 0.0, 0.0]])
+    dist = float(np.linalg.norm(center - p))
+    alpha, delta = np.arcsin(radius / dist), np.arcsin(0.2 / dist)
+    expected = edge_area(np.float64(delta), alpha) / (2 * np.pi * (1 - np.cos(alpha)))
+    pos, nrm = gbuffer(p)
+    alone = make_scene([(_quad(0.0, -HALF, HALF), QUAD_FACES)], ((-3.0, 0.2, 0.0), radius))
+    r = converged(alone, pos, nrm, samples=256)
+    assert r.exact_pixels == 1 and r.factor[0, 0] == pytest.approx(expected, abs=1e-12)
+    s = converged(edge_scene(((-3.0, 0.2, 0.0), radius)), pos, nrm, samples=4096)
+    assert s.exact_pixels == 0 and abs(s.factor[0, 0] - expected) < 5e-3  # 0.5 / sqrt(2 * 4096) is 5.5e-3
+
+
+def test_objects_beyond_the_light_cast_no_shadow() -> None:
+    """Each ray ends on the light: a box and a plane above it, in the cone's extension, block nothing."""
+    light = ((0.0, 4.0, 0.0), 0.5)
+    scene = make_scene([box((0.0, 6.0, 0.0), (4.0, 1.0, 4.0)), (_quad(7.0, -HALF, HALF), QUAD_FACES)], light)
+    pos, nrm = gbuffer(np.array([[0.0, 0.0, 0.0], [0.3, 0.0, -0.2], [0.0, 3.0, 0.0]]))
+    r = converged(scene, pos, nrm, samples=256)
+    assert r.factor[0].tolist() == [0.0, 0.0, 0.0]
+    assert r.exact_pixels == 0  # both objects' spheres were in reach: every ray was traced
+    beyond = make_scene([box((0.0, 6.0, 0.0), (4.0, 1.0, 4.0))], ((0.0, 7.0, 0.0), 0.5))
+    assert converged(beyond, pos, nrm, samples=256).factor[0].tolist() == [1.0, 1.0, 1.0]  # now in the way
 
 
 def test_exact_zero_without_candidates() -> None:
