@@ -299,6 +299,8 @@ def test_agrees_with_brute_force_triangles(renderer: Renderer) -> None:
     c = conv.factor[surface]
     exact = (c == 0) | (c == 1)
     assert exact.mean() > 0.5
+    # The few that may differ are points next to a box edge with the light behind their face: the
+    # lifted origin's rays slip past the edge (the shader's offset leak); from p itself they are blocked.
     mismatch = exact & (brute != c)
     assert mismatch.sum() <= 0.002 * exact.size, int(mismatch.sum())
     z = (brute - c)[~exact] / np.sqrt((c * (1 - c))[~exact] / spp + 1 / spp**2)
