@@ -28,6 +28,20 @@ foreach(shader ${SHADERS})
     VERBATIM)
   list(APPEND SPIRV_HEADERS ${header})
 endforeach()
+# The ray passes again with HVK_FP64: the watertight test's double-precision tie-break, for
+# devices with shaderFloat64 (a module that declares Float64 may only run where it is enabled).
+foreach(shader primary shadow)
+  set(header ${CMAKE_BINARY_DIR}/spirv/${shader}_fp64_comp.h)
+  add_custom_command(
+    OUTPUT ${header}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/spirv
+    COMMAND ${GLSLANG_VALIDATOR} -V --target-env vulkan1.1 -I${CMAKE_SOURCE_DIR}/glsl/common -DHVK_FP64
+            --vn ${shader}_fp64_comp -o ${header} ${CMAKE_SOURCE_DIR}/glsl/${shader}.comp
+    DEPENDS ${CMAKE_SOURCE_DIR}/glsl/${shader}.comp ${GLSL_COMMON}
+    COMMENT "glslangValidator ${shader}.comp -DHVK_FP64"
+    VERBATIM)
+  list(APPEND SPIRV_HEADERS ${header})
+endforeach()
 
 option(HVK_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 

@@ -12,10 +12,13 @@ layout(constant_id = 2) const bool COUNT_TESTS = false;  // per-pixel triangle-t
 layout(constant_id = 3) const bool SKIP_HORIZON = false;  // HVK_SKIP_HORIZON
 layout(constant_id = 5) const uint NODE_FETCH = 0u;  // HVK_FETCH_*
 layout(constant_id = 8) const uint SAMPLER = 0u;  // HVK_SAMPLER_*, see samplers.glsl
+layout(constant_id = 9) const uint INTERSECT = 0u;  // HVK_INTERSECT_*, see intersect.glsl
+layout(constant_id = 10) const uint ORIGIN = 0u;  // HVK_ORIGIN_*, see origin.glsl
 #include "bindings.glsl"
 #include "rng.glsl"
 #include "samplers.glsl"
 #include "intersect.glsl"
+#include "origin.glsl"
 #include "trace.glsl"
 layout(set = 0, binding = 1, rgba32f) uniform readonly image2D g_position;
 layout(set = 0, binding = 2, rgba32f) uniform readonly image2D g_normal;
@@ -38,7 +41,7 @@ void main() {
         blocked = 1.0;
         horizon = true;
     } else {
-        vec3 o = pos.xyz + frame.ray.x * n;
+        vec3 o = shadow_origin(pos.xyz, n);
         uint s;
         for (s = 0u; s < SPP; ++s) {
             vec3 u = unit_floats(pcg4d(uvec4(px, s, frame.dims.z)));

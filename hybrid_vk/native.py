@@ -25,6 +25,8 @@ ACCEL_MODES = {"none": 0, "spheres": 1, "bvh": 2}
 SKIPS = {"enclosure": 1, "horizon": 2}  # HVK_SKIP_*: work that provably cannot change the answer
 NODE_FETCH = {"storage": 0, "texel": 1}  # HVK_FETCH_*: where --accel bvh reads its nodes
 SAMPLERS = {"volume": 0, "surface": 1, "cone": 2}  # HVK_SAMPLER_*: where shadow rays end
+INTERSECTS = {"mt": 0, "watertight": 1}  # HVK_INTERSECT_*: ray-triangle test (watertight: + robust boxes)
+ORIGINS = {"fixed": 0, "ulp": 1}  # HVK_ORIGIN_*: where shadow rays start
 PRIMARY_MODES = {"raster": 0, "ray": 1}
 DEVICE_TYPES = {0: "other", 1: "integrated-gpu", 2: "discrete-gpu", 3: "virtual-gpu", 4: "cpu"}
 
@@ -55,7 +57,7 @@ class _DeviceInfo(ctypes.Structure):
         ("timestamp_period_ns", ctypes.c_float),
         ("max_texel_buffer_elements", ctypes.c_uint32),
         ("loop_iteration_cap", ctypes.c_uint32),
-        ("reserved", ctypes.c_uint32),
+        ("shader_float64", ctypes.c_uint32),
         ("max_memory_allocation_size", ctypes.c_uint64),
         ("device_local_heap_bytes", ctypes.c_uint64),
     ]
@@ -74,6 +76,8 @@ class _Config(ctypes.Structure):
         ("shadow_group_x", ctypes.c_uint32),
         ("shadow_group_y", ctypes.c_uint32),
         ("sampler", ctypes.c_uint32),
+        ("intersect", ctypes.c_uint32),
+        ("origin", ctypes.c_uint32),
         ("eye", ctypes.c_float * 3),
         ("target", ctypes.c_float * 3),
         ("up", ctypes.c_float * 3),
@@ -140,6 +144,7 @@ class DeviceInfo:
     timestamp_valid_bits: int
     timestamp_period_ns: float
     loop_iteration_cap: int  # lavapipe stops all loops of an invocation after this many (0: no cap)
+    shader_float64: bool  # listed: supported; of a Renderer: enabled (watertight ties settled in double)
     max_memory_allocation_size: int
     device_local_heap_bytes: int
 
@@ -171,6 +176,8 @@ class FrameConfig:
     bvh_node_fetch: str = "texel"  # measured faster on lavapipe: see native/layouts.hpp (BvhNode)
     shadow_group: tuple[int, int] = (0, 0)  # shadow-pass workgroup shape; (0, 0): the native default
     sampler: str = "volume"
+    intersect: str = "mt"  # see INTERSECTS
+    origin: str = "fixed"  # see ORIGINS
     ambient: float = 0.15
     diffuse: float = 0.75
     specular: float = 0.25
@@ -258,6 +265,7 @@ def _describe(index: int, d: _DeviceInfo) -> DeviceInfo:
         timestamp_valid_bits=d.timestamp_valid_bits,
         timestamp_period_ns=d.timestamp_period_ns,
         loop_iteration_cap=d.loop_iteration_cap,
+        shader_float64=bool(d.shader_float64),
         max_memory_allocation_size=d.max_memory_allocation_size,
         device_local_heap_bytes=d.device_local_heap_bytes,
     )
@@ -447,6 +455,11 @@ class Renderer:
         if cfg.sampler not in SAMPLERS:
             raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown sampler {cfg.sampler!r}")
         c.sampler = SAMPLERS[cfg.sampler]
+        if cfg.intersect not in INTERSECTS:
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown intersect {cfg.intersect!r}")
+        if cfg.origin not in ORIGINS:
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown origin {cfg.origin!r}")
+        c.intersect, c.origin = INTERSECTS[cfg.intersect], ORIGINS[cfg.origin]
         c.accel, c.primary = ACCEL_MODES[cfg.accel], PRIMARY_MODES[cfg.primary]
         c.eye[:], c.target[:], c.up[:] = cfg.eye, cfg.target, cfg.up
         c.fov_y_deg, c.z_near, c.z_far = cfg.fov_y_deg, cfg.z_near, cfg.z_far

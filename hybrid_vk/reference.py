@@ -9,6 +9,8 @@ than from the native code, so an agreement between the two is evidence, not an e
 * ``first_hit`` / ``closest_hit`` are Moller-Trumbore with exactly the rules of
   glsl/common/intersect.glsl (det == 0 misses, u in [0, 1], v >= 0, u + v <= 1, 0 < t < tmax);
 * ``shadow_factor_reference`` and ``count_tests_*`` follow shadow.comp and trace.glsl;
+* ``ulp_origins`` is origin.glsl's ulp rule in float32, bit for bit (its offsets are a few ulps,
+  so only the shader's own roundings reproduce them);
 * ``camera_rays`` / ``primary_reference`` follow frame_params (native/passes.cpp) and primary.comp.
 
 Arrays in, arrays out, no state. Rows are image rows with row 0 at the top, columns are x.
@@ -239,6 +241,33 @@ def shadow_reference(triangles: npt.ArrayLike, origins: npt.ArrayLike, targets: 
     return fraction
 
 
+ORIGIN_ULPS = np.float32(256.0)  # origin.glsl
+
+
+def ulp_origin_fallback(max_coordinate: float) -> tuple[np.float32, np.float32]:
+    """(absolute offset, threshold) of the ulp rule for a scene whose largest |coordinate| is
+    ``max_coordinate``, as native/passes.cpp set_ulp_origin derives frame.ray.y and .z."""
+    threshold = np.maximum(np.float32(max_coordinate) / np.float32(32.0), np.finfo(np.float32).tiny)
+    ulp = np.nextafter(threshold, np.float32(np.inf)) - threshold
+    return ORIGIN_ULPS * ulp, threshold
+
+
+def ulp_origins(position: npt.ArrayLike, normal: npt.ArrayLike, *, max_coordinate: float) -> npt.NDArray[np.float32]:
+    """origin.glsl's ORIGIN_ULP in float32: each coordinate moves int(256 n) ulps away from 0's
+    side (Waechter & Binder), or, below the threshold, by the absolute offset times n."""
+    p = np.asarray(position, dtype=np.float32)
+    n = np.asarray(normal, dtype=np.float32)
+    offset, threshold = ulp_origin_fallback(max_coordinate)
+    of = (ORIGIN_ULPS * n).astype(np.int32)  # GLSL ivec3(float) truncates toward zero too
+    with np.errstate(over="ignore"):
+        moved = (p.view(np.int32) + np.where(p < 0, -of, of)).view(np.float32)
+    near_zero: npt.NDArray[np.float32] = p + offset * n  # float32 product, then float32 sum
+    return np.where(np.abs(p) < threshold, near_zero, moved)
+
+
+ORIGIN_RULES = ("fixed", "ulp")
+
+
 def shadow_segments(
     position: npt.ArrayLike,
     normal: npt.ArrayLike,
@@ -249,17 +278,26 @@ def shadow_segments(
     radius: float,
     offset: float,
     sampler: str = "volume",
+    origin: str = "fixed",
+    max_coordinate: float = 0.0,
 ) -> tuple[Bool, F64, F64]:
     """(surface mask (H, W), origins (P, 3), targets (P, spp, 3)) of shadow.comp's rays.
 
     ``position``/``normal`` are the G-buffer, (H, W, 4); a pixel has a surface where position.w
-    != 0. Origins are pushed ``offset`` along the (viewer-facing) normal, as the shader does.
+    != 0. Origin rule ``fixed``: pushed ``offset`` along the (viewer-facing) normal, as the
+    shader does; ``ulp``: :func:`ulp_origins` with the scene's largest |coordinate|.
     """
     pos = np.asarray(position, dtype=np.float64)
     nrm = np.asarray(normal, dtype=np.float64)
     height, width = pos.shape[:2]
     surface = pos[..., 3] != 0.0
-    all_origins = pos[..., :3] + float(offset) * nrm[..., :3]
+    if origin == "fixed":
+        all_origins = pos[..., :3] + float(offset) * nrm[..., :3]
+    elif origin == "ulp":
+        p32, n32 = np.asarray(position, np.float32)[..., :3], np.asarray(normal, np.float32)[..., :3]
+        all_origins = ulp_origins(p32, n32, max_coordinate=max_coordinate).astype(np.float64)
+    else:
+        raise ValueError(f"unknown origin rule {origin!r}")
     targets = light_samples(sampler, all_origins, width, height, spp=spp, seed=seed, center=center, radius=radius)
     return surface, all_origins[surface], targets[surface]
 
@@ -275,11 +313,14 @@ def shadow_factor_reference(
     radius: float,
     offset: float,
     sampler: str = "volume",
+    origin: str = "fixed",
+    max_coordinate: float = 0.0,
 ) -> F64:
     """(H, W) shadow factor of shadow.comp from a G-buffer; 0 where there is no surface."""
     surface, origins, targets = shadow_segments(
-        position, normal, spp=spp, seed=seed, center=center, radius=radius, offset=offset, sampler=sampler
-    )
+        position, normal, spp=spp, seed=seed, center=center, radius=radius, offset=offset, sampler=sampler,
+        origin=origin, max_coordinate=max_coordinate,
+    )  # fmt: skip
     out = np.zeros(surface.shape)
     out[surface] = shadow_reference(triangles, origins, targets)
     return out

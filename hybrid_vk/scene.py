@@ -315,6 +315,8 @@ def frame_config(
     seed: int = 1,
     skips: tuple[str, ...] | None = None,
     sampler: str = "volume",
+    intersect: str = "mt",
+    origin: str = "fixed",
 ) -> FrameConfig:
     extent = scene.extent()
     return FrameConfig(
@@ -335,6 +337,8 @@ def frame_config(
         shadow_offset=shadow_offset(scene),
         skips=default_skips(scene, accel) if skips is None else skips,
         sampler=sampler,
+        intersect=intersect,
+        origin=origin,
     )
 
 

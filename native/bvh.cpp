@@ -227,7 +227,10 @@ struct Builder {
 };
 
 // Boxes are padded outward by a few ulps of their largest coordinate, so rounding in the
-// device's slab test can never cull a triangle that the exact triangle test would hit.
+// device's slab test can never cull a triangle that the exact triangle test would hit. The boxes
+// bound the stored corners exactly, so the padding covers position-space rounding only; the
+// watertight mode also scales the far slab distances (glsl/common/bvh.glsl, Ize 2013), which
+// covers the rounding of t, relative to the distance from the ray origin, at any magnitude.
 Vec4 padded(const float* v, float magnitude, float sign, uint32_t w) {
     const float pad = 4.0f * std::numeric_limits<float>::epsilon() * magnitude;
     Vec4 out{v[0] + sign * pad, v[1] + sign * pad, v[2] + sign * pad, 0.0f};
@@ -246,8 +249,8 @@ Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t 
     for (uint32_t i = 0; i < count; ++i) {
         const ShadowTriangle& t = tris[first + i];
         const float v0[3] = {t.v0.x, t.v0.y, t.v0.z};
-        const float v1[3] = {t.v0.x + t.e1.x, t.v0.y + t.e1.y, t.v0.z + t.e1.z};
-        const float v2[3] = {t.v0.x + t.e2.x, t.v0.y + t.e2.y, t.v0.z + t.e2.z};
+        const float v1[3] = {t.v1.x, t.v1.y, t.v1.z};
+        const float v2[3] = {t.v2.x, t.v2.y, t.v2.z};
         Box box;
         box.grow(v0);
         box.grow(v1);

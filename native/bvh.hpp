@@ -30,7 +30,7 @@ struct Bvh {
     BvhStats stats;
 };
 
-// Builds over triangles [first, first + count) of `tris` (v0, e1, e2 records). `order` holds
+// Builds over triangles [first, first + count) of `tris` (v0, v1, v2 records). `order` holds
 // original indices; leaf triangle references in the nodes are positions in `order` offset by
 // `first` (the caller keeps triangles [0, first) in place, unsorted, in front of them).
 Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t count);

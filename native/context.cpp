@@ -143,6 +143,9 @@ hvk_device_info describe(VkPhysicalDevice physical) {
     info.loop_iteration_cap = driver.driverID == VK_DRIVER_ID_MESA_LLVMPIPE ? 65535u : 0u;
 
     info.max_memory_allocation_size = m3.maxMemoryAllocationSize;
+    VkPhysicalDeviceFeatures features{};
+    vkGetPhysicalDeviceFeatures(physical, &features);
+    info.shader_float64 = features.shaderFloat64 ? 1u : 0u;  // a context reports what it enabled
 
     VkPhysicalDeviceMemoryProperties mem{};
     vkGetPhysicalDeviceMemoryProperties(physical, &mem);
@@ -206,9 +209,18 @@ Context::Context(int32_t device_index, int validation) : instance_(validation) {
     queue.queueFamilyIndex = queue_family_;
     queue.queueCount = 1;
     queue.pQueuePriorities = &priority;
+    // shaderFloat64 lets the watertight test settle edge-function ties in double; without it the
+    // shaders built without HVK_FP64 run, whose ties stay ties (still no leaks, see intersect.glsl).
+    // HYBRIDVK_DISABLE_FP64=1 picks that fallback on any device, so it can be tested.
+    VkPhysicalDeviceFeatures supported{}, enabled{};
+    vkGetPhysicalDeviceFeatures(physical_, &supported);
+    const char* no_fp64 = std::getenv("HYBRIDVK_DISABLE_FP64");
+    enabled.shaderFloat64 = (no_fp64 != nullptr && std::strcmp(no_fp64, "1") == 0) ? VK_FALSE : supported.shaderFloat64;
+    info_.shader_float64 = enabled.shaderFloat64 ? 1u : 0u;
     VkDeviceCreateInfo info{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
     info.queueCreateInfoCount = 1;
     info.pQueueCreateInfos = &queue;
+    info.pEnabledFeatures = &enabled;
     VK_CHECK(vkCreateDevice(physical_, &info, nullptr, &device_));
     vkGetDeviceQueue(device_, queue_family_, 0, &queue_);
 

@@ -11,7 +11,7 @@ enum Binding : uint32_t {
     kFrame = 0,       // uniform FrameParams
     kPosition = 1,    // rgba32f image: world position, w = 1 where there is a surface
     kNormal = 2,      // rgba32f image: normal facing the viewer
-    kTriangles = 3,   // storage: 3 vec4 per triangle (v0, e1, e2) -- all the shadow rays read
+    kTriangles = 3,   // storage: 3 vec4 per triangle (v0, v1, v2) -- all the shadow rays read
     kObjects = 4,     // storage: Object per object
     kShadow = 5,      // r32f image: shadow factor (blocked fraction)
     kTestCounts = 6,  // storage: uint per pixel, written only by the counting shadow variant
@@ -42,15 +42,20 @@ struct FrameParams {
     Vec4 shading;  // ambient, diffuse, specular, shininess
     UVec4 dims;    // width, height, seed, triangle count
     UVec4 counts;  // object count, enclosure triangles skipped by shadow rays, enclosure triangles
-    Vec4 ray;      // shadow-ray origin offset
+    Vec4 ray;      // shadow-ray origin: fixed offset; ulp rule's absolute offset and its threshold
 };
 static_assert(sizeof(FrameParams) == 64 + 9 * 16, "FrameParams must match bindings.glsl");
 static_assert(offsetof(FrameParams, eye) == 64 && offsetof(FrameParams, dims) == 160 &&
                   offsetof(FrameParams, ray) == 192,
               "FrameParams member offsets must match bindings.glsl");
 
-struct ShadowTriangle {  // 48 bytes
-    Vec4 v0, e1, e2;
+// 48 bytes: the corners v0, v1, v2 (w unused), exactly the floats the caller gave. The
+// watertight test needs each shared corner to be one float in every triangle around it, which
+// v0 + (v1 - v0) is not; Moller-Trumbore forms its edges per test with the same float32
+// subtractions the host made when this record held v0, e1, e2, so its answers are unchanged.
+// Cost of those 6 subtractions per test (results/robust-cost.csv, layout rows): see the README.
+struct ShadowTriangle {
+    Vec4 v0, v1, v2;
 };
 static_assert(sizeof(ShadowTriangle) == 48, "ShadowTriangle is 3 vec4 in bindings.glsl");
 

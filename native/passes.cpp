@@ -29,7 +29,7 @@ uint32_t shadow_group_y(const hvk_config& c) { return c.shadow_group_y == 0 ? kL
 
 // Specialization constant ids, as declared in shadow.comp / primary.comp.
 constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2, kSpecSkipHorizon = 3, kSpecNodeFetch = 5,
-                   kSpecGroupX = 6, kSpecGroupY = 7, kSpecSampler = 8;
+                   kSpecGroupX = 6, kSpecGroupY = 7, kSpecSampler = 8, kSpecIntersect = 9, kSpecOrigin = 10;
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -49,6 +49,8 @@ void check_config(const hvk_config& c, const hvk_device_info& info) {
     if (c.primary > HVK_PRIMARY_RAY) bad("unknown primary mode " + std::to_string(c.primary));
     if (c.skips & ~(HVK_SKIP_ENCLOSURE | HVK_SKIP_HORIZON)) bad("unknown skip bits " + std::to_string(c.skips));
     if (c.sampler > HVK_SAMPLER_CONE) bad("unknown sampler " + std::to_string(c.sampler));
+    if (c.intersect > HVK_INTERSECT_WATERTIGHT) bad("unknown intersect " + std::to_string(c.intersect));
+    if (c.origin > HVK_ORIGIN_ULP) bad("unknown origin " + std::to_string(c.origin));
     if (c.bvh_node_fetch > HVK_FETCH_TEXEL) bad("unknown bvh_node_fetch " + std::to_string(c.bvh_node_fetch));
     if ((c.shadow_group_x == 0) != (c.shadow_group_y == 0) ||
         uint64_t(shadow_group_x(c)) * shadow_group_y(c) > info.max_compute_work_group_invocations)
@@ -73,6 +75,7 @@ Vec3d normalized(Vec3d a) {
     const double n = std::sqrt(dot(a, a));
     return {a.x / n, a.y / n, a.z / n};
 }
+Vec3d corner(const Vec4& v) { return {v.x, v.y, v.z}; }
 Vec4 vec4(Vec3d a, double s = 1.0, float w = 0.0f) { return {float(a.x * s), float(a.y * s), float(a.z * s), w}; }
 
 FrameParams frame_params(const hvk_config& c, const SceneBuffers& scene, bool skip_enclosure) {
@@ -111,7 +114,7 @@ FrameParams frame_params(const hvk_config& c, const SceneBuffers& scene, bool sk
     p.shading = {c.ambient, c.diffuse, c.specular, c.shininess};
     p.dims = {c.width, c.height, c.seed, scene.triangle_count};
     p.counts = {scene.object_count, skip_enclosure ? scene.enclosure_triangles : 0, scene.enclosure_triangles, 0};
-    p.ray = {c.shadow_offset, 0, 0, 0};
+    p.ray = {c.shadow_offset, scene.ulp_origin_offset, scene.ulp_origin_threshold, 0};
     return p;
 }
 
@@ -162,10 +165,9 @@ void find_enclosure_planes(const std::vector<ShadowTriangle>& tris, uint32_t cou
     if (count == 0) return;
     std::vector<Vec3d> verts;
     for (uint32_t i = 0; i < count; ++i) {
-        const Vec3d v0{tris[i].v0.x, tris[i].v0.y, tris[i].v0.z};
-        verts.push_back(v0);
-        verts.push_back({v0.x + tris[i].e1.x, v0.y + tris[i].e1.y, v0.z + tris[i].e1.z});
-        verts.push_back({v0.x + tris[i].e2.x, v0.y + tris[i].e2.y, v0.z + tris[i].e2.z});
+        verts.push_back(corner(tris[i].v0));
+        verts.push_back(corner(tris[i].v1));
+        verts.push_back(corner(tris[i].v2));
     }
     Vec3d centre{0, 0, 0};
     double scale = 0;
@@ -174,11 +176,10 @@ void find_enclosure_planes(const std::vector<ShadowTriangle>& tris, uint32_t cou
         scale = std::max({scale, std::fabs(v.x), std::fabs(v.y), std::fabs(v.z)});
     }
     for (uint32_t i = 0; i < count; ++i) {
-        const Vec3d e1{tris[i].e1.x, tris[i].e1.y, tris[i].e1.z}, e2{tris[i].e2.x, tris[i].e2.y, tris[i].e2.z};
-        Vec3d n = cross(e1, e2);
+        const Vec3d v0 = corner(tris[i].v0);
+        Vec3d n = cross(sub(corner(tris[i].v1), v0), sub(corner(tris[i].v2), v0));
         if (!(dot(n, n) > 0)) return;  // a degenerate face: no plane, no proof
         n = normalized(n);
-        const Vec3d v0{tris[i].v0.x, tris[i].v0.y, tris[i].v0.z};
         double d = dot(n, v0);
         if (dot(n, centre) - d < 0) {
             n = {-n.x, -n.y, -n.z};
@@ -193,15 +194,26 @@ void find_enclosure_planes(const std::vector<ShadowTriangle>& tris, uint32_t cou
     // skipping that wall would change the answer: configure() compares the offset with this.
     scene.interior_clearance = std::numeric_limits<double>::infinity();
     for (size_t i = count; i < tris.size(); ++i) {
-        const ShadowTriangle& t = tris[i];
-        const Vec3d v[3] = {{t.v0.x, t.v0.y, t.v0.z},
-                            {double(t.v0.x) + t.e1.x, double(t.v0.y) + t.e1.y, double(t.v0.z) + t.e1.z},
-                            {double(t.v0.x) + t.e2.x, double(t.v0.y) + t.e2.y, double(t.v0.z) + t.e2.z}};
+        const Vec3d v[3] = {corner(tris[i].v0), corner(tris[i].v1), corner(tris[i].v2)};
         for (const auto& pl : scene.enclosure_planes)
             for (const Vec3d& p : v)
                 scene.interior_clearance =
                     std::min(scene.interior_clearance, pl[0] * p.x + pl[1] * p.y + pl[2] * p.z - pl[3]);
     }
+}
+
+// The ulp origin rule's absolute fallback (origin.glsl): coordinates below 1/32 of the scene's
+// largest one move by ORIGIN_ULPS (256) ulps of that threshold times n, the offset the ulp rule
+// itself gives there. Both scale with the scene, so a scaled scene gets a scaled offset.
+void set_ulp_origin(float max_abs, SceneBuffers& scene) {
+    constexpr float kOriginUlps = 256.0f;  // ORIGIN_ULPS in origin.glsl
+    const float threshold = std::max(max_abs / 32.0f, std::numeric_limits<float>::min());
+    const float ulp = std::nextafter(threshold, std::numeric_limits<float>::infinity()) - threshold;
+    scene.ulp_origin_threshold = threshold;
+    scene.ulp_origin_offset = kOriginUlps * ulp;
+    // Each coordinate moves by at most 256 ulps of the largest: a length of at most twice that.
+    const float top_ulp = std::nextafter(max_abs, std::numeric_limits<float>::infinity()) - max_abs;
+    scene.ulp_origin_reach = 2.0 * kOriginUlps * double(top_ulp);
 }
 
 void memory_barrier(VkCommandBuffer cmd, VkPipelineStageFlags src_stage, VkAccessFlags src_access,
@@ -247,9 +259,7 @@ std::vector<ShadowTriangle> shadow_triangles(const float* positions, uint32_t co
             if (!std::isfinite(p[k]))
                 fail(HVK_ERROR_INVALID_ARGUMENT,
                      "triangle " + std::to_string(i) + " has a non-finite vertex coordinate");
-        out[i] = {{p[0], p[1], p[2], 0.0f},
-                  {p[3] - p[0], p[4] - p[1], p[5] - p[2], 0.0f},
-                  {p[6] - p[0], p[7] - p[1], p[8] - p[2], 0.0f}};
+        out[i] = {{p[0], p[1], p[2], 0.0f}, {p[3], p[4], p[5], 0.0f}, {p[6], p[7], p[8], 0.0f}};
     }
     return out;
 }
@@ -263,7 +273,9 @@ std::vector<Specialization> shadow_constants(const FrameResources& f, bool count
             {kSpecNodeFetch, f.cfg.bvh_node_fetch},
             {kSpecGroupX, shadow_group_x(f.cfg)},
             {kSpecGroupY, shadow_group_y(f.cfg)},
-            {kSpecSampler, f.cfg.sampler}};
+            {kSpecSampler, f.cfg.sampler},
+            {kSpecIntersect, f.cfg.intersect},
+            {kSpecOrigin, f.cfg.origin}};
 }
 }  // namespace
 
@@ -346,6 +358,7 @@ double Renderer::set_scene(const float* positions, const float* normals, const f
     scene->triangle_count = triangle_count;
     scene->object_count = object_count;
     scene->enclosure_triangles = enclosure_triangles;
+    set_ulp_origin(max_abs, *scene);
     find_enclosure_planes(triangles, enclosure_triangles, *scene);
     scene->host_triangles = std::move(triangles);
     scene_ = std::move(scene);
@@ -356,15 +369,17 @@ double Renderer::set_scene(const float* positions, const float* normals, const f
 // the convex enclosure: the camera inside (so every visible point is inside or on it, and the
 // normal offset moves it inside), the offset positive, every other surface farther than twice
 // the offset from every wall (so no offset point leaves), and the whole light ball inside.
+// The ulp rule always moves a point a positive distance along its normal (its largest normal
+// component is at least 1/sqrt(3), so at least 147 ulps); its farthest reach stands in for the offset.
 bool Renderer::enclosure_skip_exact(const hvk_config& cfg) const {
-    if (!(cfg.skips & HVK_SKIP_ENCLOSURE) || !scene_->enclosure_convex || !(cfg.shadow_offset > 0.0f)) return false;
-    if (!(scene_->interior_clearance > 2.0 * double(cfg.shadow_offset))) return false;
+    const double offset = cfg.origin == HVK_ORIGIN_ULP ? scene_->ulp_origin_reach : double(cfg.shadow_offset);
+    if (!(cfg.skips & HVK_SKIP_ENCLOSURE) || !scene_->enclosure_convex || !(offset > 0.0)) return false;
+    if (!(scene_->interior_clearance > 2.0 * offset)) return false;
     for (const auto& pl : scene_->enclosure_planes) {
         const double eye = pl[0] * cfg.eye[0] + pl[1] * cfg.eye[1] + pl[2] * cfg.eye[2] - pl[3];
         const double light =
             pl[0] * cfg.light_center[0] + pl[1] * cfg.light_center[1] + pl[2] * cfg.light_center[2] - pl[3];
-        if (!(eye > 0.0) || !(light > double(cfg.light_radius) * (1.0 + 1e-6) + double(cfg.shadow_offset)))
-            return false;
+        if (!(eye > 0.0) || !(light > double(cfg.light_radius) * (1.0 + 1e-6) + offset)) return false;
     }
     return true;
 }
@@ -558,12 +573,13 @@ double Renderer::configure(const hvk_config& cfg) {
 
     // Pipeline creation is timed on its own: lavapipe JIT-compiles every shader here.
     const auto t0 = std::chrono::steady_clock::now();
-    f->gbuffer_pipeline = raster
-                              ? make_raster_pipeline(ctx_, pipeline_layout_, render_pass_)
-                              : make_compute_pipeline(ctx_, pipeline_layout_, primary_comp_spirv(),
-                                                      {{kSpecAccel, cfg.accel}, {kSpecNodeFetch, cfg.bvh_node_fetch}});
-    f->shadow_pipeline =
-        make_compute_pipeline(ctx_, pipeline_layout_, shadow_comp_spirv(), shadow_constants(*f, false));
+    f->gbuffer_pipeline =
+        raster ? make_raster_pipeline(ctx_, pipeline_layout_, render_pass_)
+               : make_compute_pipeline(
+                     ctx_, pipeline_layout_, primary_comp_spirv(ctx_.info().shader_float64 != 0),
+                     {{kSpecAccel, cfg.accel}, {kSpecNodeFetch, cfg.bvh_node_fetch}, {kSpecIntersect, cfg.intersect}});
+    f->shadow_pipeline = make_compute_pipeline(
+        ctx_, pipeline_layout_, shadow_comp_spirv(ctx_.info().shader_float64 != 0), shadow_constants(*f, false));
     f->composite_pipeline = make_compute_pipeline(ctx_, pipeline_layout_, composite_comp_spirv(), {});
     const double pipeline_ms = ms_since(t0);
 
@@ -675,8 +691,8 @@ void Renderer::count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays, uint
     rendered_frame();
     FrameResources& f = *frame_;
     if (!f.shadow_count_pipeline)
-        f.shadow_count_pipeline =
-            make_compute_pipeline(ctx_, pipeline_layout_, shadow_comp_spirv(), shadow_constants(f, true));
+        f.shadow_count_pipeline = make_compute_pipeline(
+            ctx_, pipeline_layout_, shadow_comp_spirv(ctx_.info().shader_float64 != 0), shadow_constants(f, true));
     ctx_.run_once([&](VkCommandBuffer cmd) {
         memory_barrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
                        VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,

@@ -31,6 +31,11 @@ struct SceneBuffers {
     double interior_clearance = 0;  // least distance of any other vertex to an enclosure plane
     std::vector<std::array<double, 4>> enclosure_planes;
 
+    // The ulp origin rule's absolute fallback (frame.ray.yz, origin.glsl) and the farthest that
+    // rule can move an origin, all from the scene's largest coordinate.
+    float ulp_origin_offset = 0, ulp_origin_threshold = 0;
+    double ulp_origin_reach = 0;
+
     // Built at the first --accel bvh configuration and kept for the scene's lifetime.
     std::vector<ShadowTriangle> host_triangles;
     struct BvhBuffers {
@@ -41,7 +46,7 @@ struct SceneBuffers {
     std::unique_ptr<BvhBuffers> bvh;
 };
 
-// Positions (count, 3 corners, xyz) as v0/e1/e2 records; a non-finite coordinate is refused,
+// Positions (count, 3 corners, xyz) as v0/v1/v2 records; a non-finite coordinate is refused,
 // naming its triangle.
 std::vector<ShadowTriangle> shadow_triangles(const float* positions, uint32_t count);
 

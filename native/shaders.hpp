@@ -10,7 +10,8 @@ struct Spirv {
 };
 Spirv raster_vert_spirv();
 Spirv raster_frag_spirv();
-Spirv primary_comp_spirv();
-Spirv shadow_comp_spirv();
+// fp64: the variant built with HVK_FP64 (needs shaderFloat64 enabled on the device).
+Spirv primary_comp_spirv(bool fp64);
+Spirv shadow_comp_spirv(bool fp64);
 Spirv composite_comp_spirv();
 }  // namespace hvk

@@ -52,8 +52,11 @@ def _config(
     spp: int = SPP,
     seed: int = SEED,
     sampler: str = "volume",
+    origin: str = "fixed",
+    intersect: str = "mt",
 ) -> FrameConfig:
-    return frame_config(scene, width, height, spp=spp, accel=accel, primary=primary, seed=seed, sampler=sampler)
+    return frame_config(scene, width, height, spp=spp, accel=accel, primary=primary, seed=seed, sampler=sampler,
+                        origin=origin, intersect=intersect)  # fmt: skip
 
 
 def _render(r: Renderer, cfg: FrameConfig) -> Frame:
@@ -88,6 +91,8 @@ def _shadow_reference(scene: Scene, cfg: FrameConfig, frame: Frame) -> ShadowRef
         radius=_f32(cfg.light_radius),
         offset=_f32(cfg.shadow_offset),
         sampler=cfg.sampler,
+        origin=cfg.origin,
+        max_coordinate=float(np.abs(scene.triangles()).max()),
     )
     blockers = ref.shadow_first_blockers(scene.triangles(), origins, targets)
     factor = np.zeros(surface.shape)
@@ -407,3 +412,50 @@ def test_cone_samples_lie_on_the_visible_cap() -> None:
     assert (cos_angle >= cos_cone - 1e-12).all()
     # The near side: never farther than the tangent distance.
     assert (np.linalg.norm(to_point, axis=-1) <= np.sqrt(dist**2 - radius**2) + 1e-9).all()
+
+
+# --- 8. Robust modes (issue 5): watertight test, ulp origins ------------------------------------
+
+ROBUST_MODES = [("mt", "ulp"), ("watertight", "fixed"), ("watertight", "ulp")]
+
+
+@pytest.mark.parametrize("accel", ["none", "bvh"])
+@pytest.mark.parametrize(("intersect", "origin"), ROBUST_MODES)
+@pytest.mark.parametrize("step", [1, 2, 3])
+def test_robust_modes_match_reference(
+    renderer: Renderer, step_scenes: dict[int, Scene], step: int, intersect: str, origin: str, accel: str
+) -> None:
+    """The ulp origin rule, rebuilt in float32 by the reference, and the watertight test (whose hits
+    differ from the float64 Moller-Trumbore reference only on knife edges) match pixel for pixel."""
+    scene = step_scenes[step]
+    upload(renderer, scene)
+    cfg = _config(scene, accel, intersect=intersect, origin=origin)
+    _check_shadow(scene, cfg, _render(renderer, cfg), f"step {step} {intersect}/{origin} {accel}")
+
+
+@pytest.mark.parametrize("primary", PRIMARIES)
+@pytest.mark.parametrize("step", STEPS)
+def test_watertight_bvh_equals_none(renderer: Renderer, step_scenes: dict[int, Scene], step: int, primary: str) -> None:
+    """Conservative boxes (Ize's scaled far distance plus the host's padding) cull nothing the
+    watertight test would hit: the BVH gives the brute-force image, G-buffer included."""
+    scene = step_scenes[step]
+    upload(renderer, scene)
+    cfg = _config(scene, "none", primary, intersect="watertight", origin="ulp")
+    none = _render(renderer, replace(cfg, skips=()))
+    bvh = _render(renderer, replace(cfg, accel="bvh", skips=()))
+    assert np.array_equal(none.shadow, bvh.shadow)
+    if primary == "ray":
+        assert np.array_equal(none.position, bvh.position)
+
+
+@pytest.mark.parametrize("step", STEPS)
+def test_watertight_equals_mt_except_knife_edges(renderer: Renderer, step_scenes: dict[int, Scene], step: int) -> None:
+    """The two triangle tests decide alike except where a segment grazes an edge within float32
+    rounding: on the thesis scenes at most MIN_SHADOW_MATCH's allowance of pixels may differ."""
+    scene = step_scenes[step]
+    upload(renderer, scene)
+    mt = _render(renderer, _config(scene, "bvh"))
+    wt = _render(renderer, _config(scene, "bvh", intersect="watertight"))
+    differ = int((mt.shadow != wt.shadow).sum())
+    print(f"step {step}: watertight vs mt: {differ} of {mt.shadow.size} pixels differ")
+    assert differ <= (1 - MIN_SHADOW_MATCH) * mt.shadow.size

@@ -15,13 +15,17 @@ struct FrameParams {
     uvec4 dims;         // x width, y height, z seed, w triangle count
     uvec4 counts;       // x object count, y enclosure triangles skipped by shadow rays (0: none),
                         // z enclosure triangles (the first z triangles; BVH mode tests them apart)
-    vec4 ray;           // x shadow-ray origin offset along the normal (world units)
+    vec4 ray;           // shadow-ray origin (origin.glsl): x fixed offset along the normal (world
+                        // units); ulp rule: y absolute offset below |coordinate| z
 };
 
 // Shadow-ray triangle record, 48 bytes: the ray test needs nothing but these. With --accel bvh
 // the same binding holds them in BVH leaf order (the enclosure's triangles first, in place).
-//   [0] v0.xyz, w unused   [1] e1 = v1 - v0   [2] e2 = v2 - v0
-// Edges are precomputed on the host because Moller-Trumbore only ever uses v0, e1, e2.
+//   [0] v0.xyz, w unused   [1] v1.xyz   [2] v2.xyz
+// The corners themselves, not v0 + edges: the watertight test needs every shared corner to be
+// the same float in each triangle around it, and v0 + (v1 - v0) is not v1 in float32. Moller-
+// Trumbore forms e1 = v1 - v0, e2 = v2 - v0 per test, the float32 subtractions the host made
+// before, so its results are unchanged (cost: native/layouts.hpp ShadowTriangle).
 // Object record, 32 bytes: [0] bounding sphere (xyz centre, w radius), [1] x first triangle, y count.
 struct Object {
     vec4 sphere;

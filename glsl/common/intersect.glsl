@@ -1,22 +1,89 @@
 #ifndef HVK_INTERSECT_GLSL
 #define HVK_INTERSECT_GLSL
 // Ray o + t*d. Comparisons are written so that a NaN anywhere means "miss".
+// INTERSECT (a specialization constant of the including pass, HVK_INTERSECT_*) picks the
+// triangle test; the triangle record is v0, v1, v2 (bindings.glsl) for both.
+#define INTERSECT_MT 0u          // Moller & Trumbore 1997, the thesis's test
+#define INTERSECT_WATERTIGHT 1u  // Woop, Benthin & Wald 2013
 
-// Moller & Trumbore 1997, the thesis's test. A hit needs 0 < t < tmax.
-bool hit_triangle(vec3 o, vec3 d, uint i, float tmax, out float t) {
-    vec3 v0 = tri[3u * i].xyz, e1 = tri[3u * i + 1u].xyz, e2 = tri[3u * i + 2u].xyz;
-    vec3 p = cross(d, e2);
+struct Ray {
+    vec3 o, d;
+    // Watertight test only: kx, ky, kz (kz the dominant axis of d, kx/ky swapped when d[kz] < 0
+    // so the winding is kept) and the shear (d[kx]/d[kz], d[ky]/d[kz], 1/d[kz]).
+    ivec3 k;
+    vec3 shear;
+};
+
+Ray make_ray(vec3 o, vec3 d) {
+    Ray r;
+    r.o = o;
+    r.d = d;
+    vec3 a = abs(d);
+    int kz = a.x > a.y ? (a.x > a.z ? 0 : 2) : (a.y > a.z ? 1 : 2);
+    int kx = kz == 2 ? 0 : kz + 1, ky = kx == 2 ? 0 : kx + 1;
+    if (d[kz] < 0.0) {
+        int swap = kx;
+        kx = ky;
+        ky = swap;
+    }
+    r.k = ivec3(kx, ky, kz);
+    r.shear = vec3(d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]);
+    return r;
+}
+
+bool hit_triangle_mt(Ray r, vec3 v0, vec3 v1, vec3 v2, float tmax, out float t) {
+    // The same float32 subtractions the host made when it stored edges: bit-identical edges.
+    vec3 e1 = v1 - v0, e2 = v2 - v0;
+    vec3 p = cross(r.d, e2);
     float det = dot(e1, p);
     if (det == 0.0) return false;  // parallel or degenerate: exact test, no scale-dependent epsilon
     float inv = 1.0 / det;
-    vec3 s = o - v0;
+    vec3 s = r.o - v0;
     float u = dot(s, p) * inv;
     if (!(u >= 0.0 && u <= 1.0)) return false;
     vec3 q = cross(s, e1);
-    float v = dot(d, q) * inv;
+    float v = dot(r.d, q) * inv;
     if (!(v >= 0.0 && u + v <= 1.0)) return false;
     t = dot(e2, q) * inv;
     return t > 0.0 && t < tmax;
+}
+
+// Edge function of the sheared 2D vertices. `precise` forbids fusing either product into an
+// fma: then U(b, c) == -U(c, b) exactly, so two triangles sharing an edge see one value with
+// opposite signs, and a ray through the edge is inside at least one of them (no leak).
+float edge_function(vec2 b, vec2 c) {
+    precise float f = c.x * b.y - c.y * b.x;
+#ifdef HVK_FP64
+    // Exactly 0 may be a rounding tie: the products of two floats are exact in double, so one
+    // rounding of their difference gives the true sign (Woop et al., section 3.3).
+    if (f == 0.0) f = float(double(c.x) * double(b.y) - double(c.y) * double(b.x));
+#endif
+    return f;
+}
+
+// Woop, Benthin & Wald 2013, "Watertight Ray/Triangle Intersection" (JCGT 2(1)): translate to
+// the origin, shear so the ray is the +z axis, and test the 2D edge functions' signs.
+bool hit_triangle_watertight(Ray r, vec3 v0, vec3 v1, vec3 v2, float tmax, out float t) {
+    precise vec3 a = v0 - r.o, b = v1 - r.o, c = v2 - r.o;
+    int kx = r.k.x, ky = r.k.y, kz = r.k.z;
+    precise vec2 a2 = vec2(a[kx] - r.shear.x * a[kz], a[ky] - r.shear.y * a[kz]);
+    precise vec2 b2 = vec2(b[kx] - r.shear.x * b[kz], b[ky] - r.shear.y * b[kz]);
+    precise vec2 c2 = vec2(c[kx] - r.shear.x * c[kz], c[ky] - r.shear.y * c[kz]);
+    float eu = edge_function(b2, c2), ev = edge_function(c2, a2), ew = edge_function(a2, b2);
+    // Mixed signs: outside. Zeros count as inside, so a ray through an edge or a vertex hits
+    // every triangle around it.
+    if ((eu < 0.0 || ev < 0.0 || ew < 0.0) && (eu > 0.0 || ev > 0.0 || ew > 0.0)) return false;
+    float det = eu + ev + ew;
+    if (!(det != 0.0)) return false;  // the ray lies in the triangle's plane, or NaN
+    float tz = eu * (r.shear.z * a[kz]) + ev * (r.shear.z * b[kz]) + ew * (r.shear.z * c[kz]);
+    t = tz / det;
+    return t > 0.0 && t < tmax;
+}
+
+bool hit_triangle(Ray r, uint i, float tmax, out float t) {
+    vec3 v0 = tri[3u * i].xyz, v1 = tri[3u * i + 1u].xyz, v2 = tri[3u * i + 2u].xyz;
+    if (INTERSECT == INTERSECT_WATERTIGHT) return hit_triangle_watertight(r, v0, v1, v2, tmax, t);
+    return hit_triangle_mt(r, v0, v1, v2, tmax, t);
 }
 
 // Does the part t in [0, tmax] of the ray pass within the object's bounding sphere? (The thesis's

@@ -32,6 +32,12 @@ extern "C" {
 #define HVK_SAMPLER_SURFACE 1u /* uniform on the whole sphere (biased) */
 #define HVK_SAMPLER_CONE 2u    /* uniform in the cone the light subtends (unbiased) */
 
+#define HVK_INTERSECT_MT 0u         /* Moller-Trumbore (the thesis's test) */
+#define HVK_INTERSECT_WATERTIGHT 1u /* Woop-Benthin-Wald watertight test + conservative box test */
+
+#define HVK_ORIGIN_FIXED 0u /* shadow-ray origin p + shadow_offset * n */
+#define HVK_ORIGIN_ULP 1u   /* p moved by ulps of itself along n (Waechter-Binder), absolute near 0 */
+
 #define HVK_FETCH_STORAGE 0u /* storage buffer */
 #define HVK_FETCH_TEXEL 1u   /* uniform texel buffer (RGBA32F samplerBuffer) */
 
@@ -60,7 +66,8 @@ typedef struct hvk_device_info {
     float timestamp_period_ns;
     uint32_t max_texel_buffer_elements;
     uint32_t loop_iteration_cap; /* lavapipe: every loop of an invocation together stops at this; 0 = none */
-    uint32_t reserved;
+    uint32_t shader_float64;     /* listed: supported; of a context: enabled, and then the watertight
+                                    test settles edge-function ties in double */
     uint64_t max_memory_allocation_size;
     uint64_t device_local_heap_bytes;
 } hvk_device_info;
@@ -76,6 +83,9 @@ typedef struct hvk_config {
     uint32_t shadow_group_x; /* shadow-pass workgroup shape; 0 x 0 means the default 8 x 8 */
     uint32_t shadow_group_y;
     uint32_t sampler; /* HVK_SAMPLER_*: where shadow rays end on the light */
+    /* Robustness (issue 5): */
+    uint32_t intersect; /* HVK_INTERSECT_*: ray-triangle test of both ray passes */
+    uint32_t origin;    /* HVK_ORIGIN_*: where shadow rays start */
     float eye[3], target[3], up[3];
     float fov_y_deg, z_near, z_far;
     float light_center[3], light_radius;

@@ -1,0 +1,28 @@
+#ifndef HVK_ORIGIN_GLSL
+#define HVK_ORIGIN_GLSL
+// Where a shadow ray starts: the G-buffer position pushed off its surface along the geometric
+// normal n. ORIGIN (a specialization constant of shadow.comp, HVK_ORIGIN_*) picks the rule;
+// hybrid_vk/reference.py mirrors both, the ulp rule bit for bit in float32.
+#define ORIGIN_FIXED 0u  // p + frame.ray.x * n: one epsilon for the whole scene (1e-4 of its size)
+#define ORIGIN_ULP 1u    // Waechter & Binder 2019, see below
+
+// Ulps each coordinate moves per unit of normal. The G-buffer position is the raster pass's
+// float32 interpolation of the triangle's corners; its distance from the true plane is a few
+// ulps of the coordinates involved (measured on the thesis scenes: at most ORIGIN_ULPS / 16, see
+// docs in hybrid_vk/stability.py, case "certainly lit"), so this covers it with margin.
+const float ORIGIN_ULPS = 256.0;
+
+// Waechter & Binder, "A Fast and Robust Method for Avoiding Self-Intersection" (Ray Tracing
+// Gems, ch. 6): move each coordinate by an integer number of ulps proportional to n, so the
+// offset scales with the magnitude of the position. Near 0 ulps vanish while the position's
+// error (which scales with the corners', not with p) does not: coordinates below frame.ray.z
+// move by frame.ray.y * n instead, the same offset the ulp rule gives at frame.ray.z (both
+// from the scene's largest coordinate on the host, so the rule is scale-invariant).
+vec3 shadow_origin(vec3 p, vec3 n) {
+    if (ORIGIN == ORIGIN_FIXED) return p + frame.ray.x * n;
+    ivec3 of = ivec3(ORIGIN_ULPS * n);
+    vec3 p_ulp = intBitsToFloat(floatBitsToInt(p) + mix(of, -of, lessThan(p, vec3(0.0))));
+    precise vec3 p_abs = p + frame.ray.y * n;  // no fma: the reference rounds the product first
+    return mix(p_ulp, p_abs, lessThan(abs(p), vec3(frame.ray.z)));
+}
+#endif
