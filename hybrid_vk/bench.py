@@ -19,7 +19,7 @@ from .scene import Scene, frame_config, upload
 # One CSV row per (resolution, step, accel), columns in this order.
 CSV_COLUMNS = [
     "device", "driver", "width", "height", "step", "scene", "triangles", "accel", "accel_requested", "skips",
-    "primary", "sampler", "spp", "seed",
+    "primary", "sampler", "intersect", "origin", "spp", "seed",
     "status", "truncated_pixels",
     "frames", "warmup", "fps", "frame_ms", "frame_ms_p5", "frame_ms_p95", "raster_ms", "shadow_ms",
     "composite_ms", "gpu_ms", "shadow_rays", "rays_cast", "mrays_per_s", "ray_triangle_tests", "gtests_per_s",
@@ -39,6 +39,8 @@ class SweepSpec:
     seed: int = 1
     skips: tuple[str, ...] | None = None  # None: each mode's defaults (scene.DEFAULT_SKIPS)
     sampler: str = "volume"
+    intersect: str = "mt"
+    origin: str = "fixed"
 
 
 def source_commit() -> str:
@@ -88,6 +90,8 @@ def run_case(
         seed=spec.seed,
         skips=spec.skips,
         sampler=spec.sampler,
+        intersect=spec.intersect,
+        origin=spec.origin,
     )
     pipeline_ms = renderer.configure(cfg)
     first_frame_ms = float("nan")
@@ -150,6 +154,8 @@ def case_identity(
         "accel_requested": requested,
         "primary": spec.primary,
         "sampler": spec.sampler,
+        "intersect": spec.intersect,
+        "origin": spec.origin,
         "spp": spec.spp,
         "seed": spec.seed,
     }

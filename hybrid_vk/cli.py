@@ -24,6 +24,8 @@ from .native import (
     ACCEL_MODES,
     HVK_ERROR_INVALID_ARGUMENT,
     HVK_ERROR_UNSUPPORTED,
+    INTERSECTS,
+    ORIGINS,
     PRIMARY_MODES,
     SAMPLERS,
     SKIPS,
@@ -133,6 +135,12 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sampler", choices=list(SAMPLERS), default="volume",
                    help="where shadow rays end: volume (in the ball, the thesis's rule), surface, or cone "
                    "(uniform over the light's cone: unbiased)")  # fmt: skip
+    p.add_argument("--intersect", choices=list(INTERSECTS), default="mt",
+                   help="ray-triangle test: mt (Moller-Trumbore, the thesis's) or watertight (Woop et al., "
+                   "with conservative BVH boxes)")  # fmt: skip
+    p.add_argument("--origin", choices=list(ORIGINS), default="fixed",
+                   help="shadow-ray origin: fixed (1e-4 of the scene size along the normal) or ulp "
+                   "(ulps of the position, Waechter-Binder)")  # fmt: skip
     p.add_argument("--skips", type=skips, default=None, help="work skips: 'auto' (bvh: enclosure,horizon; none and "
                    "spheres: none, as the thesis), 'none', or a list of enclosure,horizon")  # fmt: skip
 
@@ -211,7 +219,7 @@ def _scene_factory(mesh: Path | None, step: int, seed: int) -> Callable[[], Scen
 def cmd_bench(args: argparse.Namespace) -> int:
     spec = SweepSpec(resolutions=args.res, accels=args.accel, primary=args.primary, spp=args.spp,
                      frames=args.frames, warmup=args.warmup, seed=args.seed, skips=args.skips,
-                     sampler=args.sampler)  # fmt: skip
+                     sampler=args.sampler, intersect=args.intersect, origin=args.origin)  # fmt: skip
     if args.mesh is not None:
         mesh = mesh_scene(args.mesh)  # fails on a bad mesh before any device work
         scenes = [(0, lambda: mesh)]
@@ -263,7 +271,8 @@ def cmd_render(args: argparse.Namespace) -> int:
             print(f"hybridvk: {note}", file=sys.stderr)
         upload(r, scene)
         r.configure(frame_config(scene, width, height, spp=args.spp, accel=args.accel, primary=args.primary,
-                                 seed=args.seed, skips=args.skips, sampler=args.sampler))  # fmt: skip
+                                 seed=args.seed, skips=args.skips, sampler=args.sampler,
+                                 intersect=args.intersect, origin=args.origin))  # fmt: skip
         t = r.render(1)
         shadow = r.read_shadow()
         position, normal = r.read_gbuffer()
@@ -317,6 +326,8 @@ def cmd_info(args: argparse.Namespace) -> int:
     print(f"device-local heap: {d.device_local_heap_bytes >> 20} MiB")
     print(f"maxComputeWorkGroupInvocations: {d.max_compute_work_group_invocations}")
     print(f"subgroup size: {d.subgroup_size}")
+    fp64 = "yes (watertight ties settled in double)" if d.shader_float64 else "no (watertight ties stay ties)"
+    print(f"shaderFloat64: {fp64}")
     print(f"timestamps: {d.timestamp_valid_bits} valid bits, period {d.timestamp_period_ns} ns")
     return 0
 
