@@ -23,11 +23,12 @@ bench: setup
 
 # The committed replication sweeps: all five thesis resolutions and both thesis modes with the
 # raster primary (the hybrid); then primary rays, as the thesis traced them, where it published figures.
+# The thesis's own rules: Moller-Trumbore and a fixed shadow-ray offset.
 bench-thesis: setup
 	MESA_SHADER_CACHE_DISABLE=true $(VENV)/bin/hybridvk bench --res thesis --steps 5 --accel none,spheres \
-		--frames 5 --warmup 1 --compare-thesis --out results
+		--intersect mt --origin fixed --frames 5 --warmup 1 --compare-thesis --out results
 	MESA_SHADER_CACHE_DISABLE=true $(VENV)/bin/hybridvk bench --res 320x240,640x480 --steps 5 --accel none,spheres \
-		--primary ray --frames 5 --warmup 1 --compare-thesis --out results
+		--primary ray --intersect mt --origin fixed --frames 5 --warmup 1 --compare-thesis --out results
 
 test: setup
 	$(VENV)/bin/pytest -q

@@ -39,8 +39,8 @@ class SweepSpec:
     seed: int = 1
     skips: tuple[str, ...] | None = None  # None: each mode's defaults (scene.DEFAULT_SKIPS)
     sampler: str = "volume"
-    intersect: str = "mt"
-    origin: str = "fixed"
+    intersect: str = "watertight"
+    origin: str = "ulp"
 
 
 def source_commit() -> str:

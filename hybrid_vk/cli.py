@@ -135,12 +135,12 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sampler", choices=list(SAMPLERS), default="volume",
                    help="where shadow rays end: volume (in the ball, the thesis's rule), surface, or cone "
                    "(uniform over the light's cone: unbiased)")  # fmt: skip
-    p.add_argument("--intersect", choices=list(INTERSECTS), default="mt",
-                   help="ray-triangle test: mt (Moller-Trumbore, the thesis's) or watertight (Woop et al., "
-                   "with conservative BVH boxes)")  # fmt: skip
-    p.add_argument("--origin", choices=list(ORIGINS), default="fixed",
-                   help="shadow-ray origin: fixed (1e-4 of the scene size along the normal) or ulp "
-                   "(ulps of the position, Waechter-Binder)")  # fmt: skip
+    p.add_argument("--intersect", choices=list(INTERSECTS), default="watertight",
+                   help="ray-triangle test: watertight (default; Woop et al., with conservative BVH boxes) or "
+                   "mt (Moller-Trumbore, the thesis's)")  # fmt: skip
+    p.add_argument("--origin", choices=list(ORIGINS), default="ulp",
+                   help="shadow-ray origin: ulp (default; ulps of the position, Waechter-Binder) or fixed "
+                   "(1e-4 of the scene size along the normal, the thesis's rule)")  # fmt: skip
     p.add_argument("--skips", type=skips, default=None, help="work skips: 'auto' (bvh: enclosure,horizon; none and "
                    "spheres: none, as the thesis), 'none', or a list of enclosure,horizon")  # fmt: skip
 
@@ -177,6 +177,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int_in(0, 2**32 - 1, "--seed"), default=1)
     s.add_argument("--mesh", type=Path, help="place this mesh in the room instead of the boxes")
     s.add_argument("--export", type=Path, required=True, help="scene.npz or scene.obj")
+
+    st = sub.add_parser("stability", help="run the numerical-stability suite; one row per check, exit 1 on a failure")
+    st.add_argument("--quick", action="store_true", help="small sizes (seconds, not minutes)")
+    st.add_argument("--out", type=Path, help="also write the table as CSV (atomically)")
+    st.add_argument("--device", help="device index or name substring")
 
     i = sub.add_parser("info", help="list devices; show the chosen one's driver and limits")
     i.add_argument("--device", help="device index or name substring")
@@ -332,6 +337,22 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_stability(args: argparse.Namespace) -> int:
+    from . import stability
+
+    _check_out_suffix(args.out, ".csv", "--out")
+    with _open_renderer(args.device) as r:
+        print(f"hybridvk stability on {r.device.name} ({r.device.driver}){' --quick' if args.quick else ''}")
+        rows = stability.run_suite(r, stability.QUICK if args.quick else stability.FULL,
+                                   on_row=lambda row: print(stability.format_row(row), flush=True))  # fmt: skip
+        _validation_clean(r)
+    if args.out is not None:
+        write_csv([row.as_dict() for row in rows], args.out, stability.CSV_COLUMNS)
+    failed = [row for row in rows if row.passed is False]
+    print(f"{len(rows)} checks, {len(failed)} failed")
+    return 1 if failed else 0
+
+
 def _note(progress: Progress, line: str) -> None:
     progress.close()  # the bar's line would run into the note
     print(f"hybridvk: {line}", file=sys.stderr)
@@ -343,7 +364,7 @@ def _validation_clean(r: Renderer) -> None:
         raise NativeError(1, f"{count} Vulkan validation message(s); first: {first.splitlines()[0] if first else ''}")
 
 
-VERBS = {"bench": cmd_bench, "render": cmd_render, "scene": cmd_scene, "info": cmd_info}
+VERBS = {"bench": cmd_bench, "render": cmd_render, "scene": cmd_scene, "info": cmd_info, "stability": cmd_stability}
 
 
 def _attach_dash_values(argv: Sequence[str]) -> list[str]:

@@ -176,8 +176,10 @@ class FrameConfig:
     bvh_node_fetch: str = "texel"  # measured faster on lavapipe: see native/layouts.hpp (BvhNode)
     shadow_group: tuple[int, int] = (0, 0)  # shadow-pass workgroup shape; (0, 0): the native default
     sampler: str = "volume"
-    intersect: str = "mt"  # see INTERSECTS
-    origin: str = "fixed"  # see ORIGINS
+    # Robust by default (issue 5): 0 leaks through edges, no acne at any scale; "mt"/"fixed" are the
+    # thesis's rules, kept for comparison. Cost: results/robust-cost.csv.
+    intersect: str = "watertight"  # see INTERSECTS
+    origin: str = "ulp"  # see ORIGINS
     ambient: float = 0.15
     diffuse: float = 0.75
     specular: float = 0.25

@@ -315,8 +315,8 @@ def frame_config(
     seed: int = 1,
     skips: tuple[str, ...] | None = None,
     sampler: str = "volume",
-    intersect: str = "mt",
-    origin: str = "fixed",
+    intersect: str = "watertight",
+    origin: str = "ulp",
 ) -> FrameConfig:
     extent = scene.extent()
     return FrameConfig(

@@ -420,13 +420,14 @@ ROBUST_MODES = [("mt", "ulp"), ("watertight", "fixed"), ("watertight", "ulp")]
 
 
 @pytest.mark.parametrize("accel", ["none", "bvh"])
-@pytest.mark.parametrize(("intersect", "origin"), ROBUST_MODES)
+@pytest.mark.parametrize("modes", ROBUST_MODES)
 @pytest.mark.parametrize("step", [1, 2, 3])
 def test_robust_modes_match_reference(
-    renderer: Renderer, step_scenes: dict[int, Scene], step: int, intersect: str, origin: str, accel: str
+    renderer: Renderer, step_scenes: dict[int, Scene], step: int, modes: tuple[str, str], accel: str
 ) -> None:
     """The ulp origin rule, rebuilt in float32 by the reference, and the watertight test (whose hits
     differ from the float64 Moller-Trumbore reference only on knife edges) match pixel for pixel."""
+    intersect, origin = modes
     scene = step_scenes[step]
     upload(renderer, scene)
     cfg = _config(scene, accel, intersect=intersect, origin=origin)

@@ -1,0 +1,140 @@
+"""The stability suite (hybrid_vk/stability.py) at its --quick sizes, each case with its
+thresholds, under the validation layer. A case's rows with a threshold must all pass; the
+assertions below also pin what each case must have measured, so a case that silently measures
+nothing fails too."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybrid_vk import stability as st
+from hybrid_vk.native import Renderer
+
+
+def _rows(r: Renderer, case: str) -> list[st.Row]:
+    rows = list(st.CASES[case](r, st.QUICK))
+    for row in rows:
+        print(st.format_row(row))
+    failed = [row for row in rows if row.passed is False]
+    assert not failed, failed
+    return rows
+
+
+def test_certainly_lit(renderer: Renderer) -> None:
+    rows = _rows(renderer, "certainly-lit")
+    robust = [row for row in rows if "origin ulp" in row.parameters]
+    assert len(robust) == 8 and all(row.passed for row in robust)  # 4 elevations x 2 positions, 0 acne
+    assert all(int(row.measured.split(" of ")[1].split()[0]) > 100 for row in robust)  # enough pixels tested
+    # The fixed epsilon, 1e-4 of the scene's size, is too small once the scene sits at 1e4: acne.
+    shifted_fixed = [row for row in rows if "shift 10000, origin fixed" in row.parameters]
+    assert any(not row.measured.startswith("0 of") for row in shifted_fixed)
+
+
+def test_edge_leaks(renderer: Renderer) -> None:
+    rows = _rows(renderer, "leaks")
+    assert [row.passed for row in rows if row.parameters.startswith("watertight")] == [True, True]
+    # Moller-Trumbore does leak through the same edges (measured 8 of 16384 at 128x128).
+    assert any(not row.measured.startswith("0 of") for row in rows if row.parameters.startswith("mt"))
+
+
+def test_watertight_without_fp64_does_not_leak(tmp_path: Path) -> None:
+    """The fallback for devices without shaderFloat64 (forced by HYBRIDVK_DISABLE_FP64=1, read at
+    device creation, hence a fresh process) leaks nowhere either."""
+    code = (
+        "from hybrid_vk.native import Renderer\n"
+        "from hybrid_vk import stability as st\n"
+        "with Renderer(validation=2) as r:\n"
+        "    assert not r.device.shader_float64\n"
+        "    print(*st.count_leaks(r, 128, intersect='watertight', accel='bvh'), r.validation_messages()[0])\n"
+    )
+    env = dict(os.environ, HYBRIDVK_DISABLE_FP64="1")
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["0", "16384", "0"]
+
+
+def test_contact(renderer: Renderer) -> None:
+    rows = _rows(renderer, "contact")
+    smallest = {row.parameters.split()[-1]: row.measured for row in rows if "smallest" in row.parameters}
+    assert float(smallest["ulp"]) <= st.CONTACT_ULP_GAP
+    # The fixed offset (1e-4 of a scene of size ~17) lifts origins above gaps below ~1e-3.
+    assert smallest["fixed"] == "none" or float(smallest["fixed"]) > float(smallest["ulp"])
+
+
+def test_scale_invariance_and_envelope(renderer: Renderer) -> None:
+    rows = _rows(renderer, "scale")
+    scaled = [row for row in rows if row.case == "4 scale invariance"]
+    assert len(scaled) == 2 * len(st.SCALES) and all(row.passed for row in scaled)
+    assert sum(row.passed is True for row in rows if row.case == "4 translation") == 1  # robust at 1e2
+
+
+def test_light_extremes(renderer: Renderer) -> None:
+    rows = _rows(renderer, "light")
+    assert len(rows) == 7 and all(row.passed for row in rows)
+
+
+def test_degenerate_geometry(renderer: Renderer) -> None:
+    rows = _rows(renderer, "degenerate")
+    assert len(rows) == 10 and all(row.passed for row in rows)
+
+
+def test_resolution_and_samples(renderer: Renderer) -> None:
+    rows = _rows(renderer, "resolution")
+    assert all(row.passed for row in rows[:3])  # 1x1, 1xN, Nx1 rendered
+    assert rows[3].passed  # one past maxImageDimension2D: refused
+    assert [row.passed for row in rows[-2:]] == [True, True]  # spp 1 and 1024 match the reference
+
+
+def test_determinism(renderer: Renderer) -> None:
+    rows = _rows(renderer, "determinism")
+    assert [row.passed for row in rows] == [True, True]
+
+
+def test_stability_cli_writes_csv(tmp_path: Path) -> None:
+    """`hybridvk stability --quick --out` prints the table, writes the same rows as CSV, exits 0."""
+    out = tmp_path / "stability.csv"
+    env = dict(os.environ, HYBRIDVK_VALIDATION="2", MESA_SHADER_CACHE_DISABLE="true")
+    command = [sys.executable, "-m", "hybrid_vk.cli", "stability", "--quick", "--out", str(out)]
+    p = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, check=False, timeout=300)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr
+    with open(out) as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) > 60 and {row["passed"] for row in rows} == {"pass", "info"}
+    assert p.stdout.strip().splitlines()[-1] == f"{len(rows)} checks, 0 failed"
+    assert list(rows[0]) == st.CSV_COLUMNS
+
+
+def test_stability_cli_bad_out_is_usage_error(tmp_path: Path) -> None:
+    command = [sys.executable, "-m", "hybrid_vk.cli", "stability", "--quick", "--out", str(tmp_path / "x.txt")]
+    p = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, check=False, timeout=60)
+    assert p.returncode == 2 and p.stderr.startswith("hybridvk: error:") and "Traceback" not in p.stderr
+    assert not (tmp_path / "x.txt").exists()
+
+
+@pytest.mark.parametrize("n", [8, 64])
+def test_leak_grid_rays_are_exactly_on_edges(n: int) -> None:
+    """The premise of the leak case, checked in exact integer arithmetic: every pixel's ray (as
+    the shader forms it, direction (ndc.x, -ndc.y, -1)) passes through a grid corner, or lies in
+    the plane of the eye and the edge or diagonal whose midpoint direction it is."""
+    scene, _ = st.leak_scene(n)
+    k = n // 2 + 1
+    # Corner offsets from the eye times 4096 n are integers below 2^26: products stay exact in int64.
+    rel = (scene.vertices[: k * k].astype(np.float64) - [0.0, 0.0, 2.0]) * (4096 * n)
+    assert np.array_equal(rel, np.rint(rel))
+    front = rel.astype(np.int64).reshape(k, k, 3)
+    for r in range(n):
+        for c in range(n):
+            d = np.array([2 * c + 1 - n, -(2 * r + 1 - n), -n], dtype=np.int64)  # n * direction
+            a = front[(r - r % 2) // 2, (c - c % 2) // 2]
+            b = front[(r + r % 2) // 2, (c + c % 2) // 2]
+            if r % 2 == 0 and c % 2 == 0:
+                assert not np.cross(a, d).any()  # the ray passes through the corner
+            else:
+                assert int(np.dot(np.cross(a, b), d)) == 0  # the ray meets the edge/diagonal a-b
