@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import __version__
-from .bench import SweepSpec, run_sweep, utc_now
+from .bench import SweepSpec, run_sweep, source_commit, utc_now
 from .cost import choose_accel
 from .native import (
     ACCEL_MODES,
@@ -232,6 +232,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         scenes = [(k, _scene_factory(None, k, args.seed)) for k in range(1, args.steps + 1)]
     with _open_renderer(args.device) as r:
         _check_resolutions(r, spec.resolutions)
+        _note_fp64(r, args.intersect)
         progress = Progress(len(scenes) * len(spec.resolutions) * len(spec.accels))
         try:
             rows = run_sweep(r, scenes, spec, on_case=progress.step, on_done=progress.advance,
@@ -269,6 +270,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     width, height = args.res
     with _open_renderer(args.device) as r:
         _check_resolutions(r, [args.res])
+        _note_fp64(r, args.intersect)
         if args.accel == "auto":
             args.accel, note = choose_accel(
                 scene, width, height, spp=args.spp, frames=1, loop_cap=r.device.loop_iteration_cap
@@ -347,10 +349,17 @@ def cmd_stability(args: argparse.Namespace) -> int:
                                    on_row=lambda row: print(stability.format_row(row), flush=True))  # fmt: skip
         _validation_clean(r)
     if args.out is not None:
-        write_csv([row.as_dict() for row in rows], args.out, stability.CSV_COLUMNS)
+        stamp = {"device": r.device.name, "driver": r.device.driver, "commit": source_commit(), "date": utc_now()}
+        write_csv([{**row.as_dict(), **stamp} for row in rows], args.out, stability.CSV_COLUMNS)
     failed = [row for row in rows if row.passed is False]
     print(f"{len(rows)} checks, {len(failed)} failed")
     return 1 if failed else 0
+
+
+def _note_fp64(r: Renderer, intersect: str) -> None:
+    if intersect == "watertight" and not r.device.shader_float64:
+        note = "the watertight test runs without its double-precision tie-break (underflows stay ties; no leaks)"
+        print(f"hybridvk: note: {r.device.name} has no shaderFloat64: {note}", file=sys.stderr)
 
 
 def _note(progress: Progress, line: str) -> None:

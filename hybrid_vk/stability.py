@@ -25,7 +25,7 @@ from .scene import Camera, Light, Scene, SceneError, frame_config, mesh_scene, t
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
-CSV_COLUMNS = ["case", "parameters", "measured", "threshold", "passed"]
+CSV_COLUMNS = ["case", "parameters", "measured", "threshold", "passed", "device", "driver", "commit", "date"]
 
 
 @dataclass(frozen=True)

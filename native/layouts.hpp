@@ -53,7 +53,9 @@ static_assert(offsetof(FrameParams, eye) == 64 && offsetof(FrameParams, dims) ==
 // watertight test needs each shared corner to be one float in every triangle around it, which
 // v0 + (v1 - v0) is not; Moller-Trumbore forms its edges per test with the same float32
 // subtractions the host made when this record held v0, e1, e2, so its answers are unchanged.
-// Cost of those 6 subtractions per test (results/robust-cost.csv, layout rows): see the README.
+// Cost of those 6 subtractions per test, measured interleaved against the old layout's build
+// (scripts/measure_robust_cost.py --baseline-tree, bvh, 320x240): 0.91x, 0.99x, 0.98x the shadow
+// pass at steps 1, 5, 8, i.e. within this shared machine's noise.
 struct ShadowTriangle {
     Vec4 v0, v1, v2;
 };

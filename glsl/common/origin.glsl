@@ -6,10 +6,12 @@
 #define ORIGIN_FIXED 0u  // p + frame.ray.x * n: one epsilon for the whole scene (1e-4 of its size)
 #define ORIGIN_ULP 1u    // Waechter & Binder 2019, see below
 
-// Ulps each coordinate moves per unit of normal. The G-buffer position is the raster pass's
-// float32 interpolation of the triangle's corners; its distance from the true plane is a few
-// ulps of the coordinates involved (measured on the thesis scenes: at most ORIGIN_ULPS / 16, see
-// docs in hybrid_vk/stability.py, case "certainly lit"), so this covers it with margin.
+// Ulps each coordinate moves per unit of normal (Waechter & Binder's value). The G-buffer
+// position is the raster pass's float32 interpolation of the triangle's corners; its distance
+// from the true plane, measured on the thesis scenes (steps 1 and 3, scaled 1e-4..1e5, shifted
+// 1e3..1e5), was at most 46 ulps of the point's largest coordinate, and this rule's push along
+// n at least 5.5x that distance at every pixel; `hybridvk stability` (case 1, a tilted floor,
+// shifted up to 1e4) re-measures both: at most 75 ulps, push at least 25x.
 const float ORIGIN_ULPS = 256.0;
 
 // Waechter & Binder, "A Fast and Robust Method for Avoiding Self-Intersection" (Ray Tracing
