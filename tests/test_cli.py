@@ -64,6 +64,8 @@ def write_obj(path: Path, text: str) -> Path:
         (["--accel", "kdtree"], "kdtree"),
         (["--skips", "everything"], "everything"),
         (["--sampler", "sobol"], "sobol"),
+        (["--intersect", "exact"], "exact"),
+        (["--origin", "random"], "random"),
         (["--primary", "magic"], "magic"),
         (["--seed", "-1"], "--seed -1"),
         (["--device", "no-such-gpu"], "no-such-gpu"),
@@ -220,6 +222,17 @@ def test_bench_auto_records_its_choice(tmp_path: Path) -> None:
     assert [(r["accel_requested"], r["accel"]) for r in rows] == [("auto", "bvh")] * 2
     assert {r["sampler"] for r in rows} == {"volume"}
     assert sum("hybridvk: auto: thesis-step" in ln and "-> bvh" in ln for ln in p.stderr.splitlines()) == 2
+
+
+def test_bench_records_intersect_and_origin(tmp_path: Path) -> None:
+    """The robust rules are the default; the thesis's are one flag away; both land in the CSV."""
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    _, robust = bench(tmp_path / "a", ["--res", "16x12", "--steps", "1", "--accel", "bvh", "--frames", "1"])
+    _, thesis = bench(tmp_path / "b", ["--res", "16x12", "--steps", "1", "--accel", "bvh", "--frames", "1",
+                                       "--intersect", "mt", "--origin", "fixed"])  # fmt: skip
+    assert [(r["intersect"], r["origin"], r["status"]) for r in robust] == [("watertight", "ulp", "ok")]
+    assert [(r["intersect"], r["origin"], r["status"]) for r in thesis] == [("mt", "fixed", "ok")]
 
 
 def test_failed_device_creation_is_quiet(tmp_path: Path) -> None:
