@@ -12,6 +12,8 @@ layout(constant_id = 2) const bool COUNT_TESTS = false;  // per-pixel triangle-t
 layout(constant_id = 3) const bool SKIP_HORIZON = false;  // HVK_SKIP_HORIZON
 layout(constant_id = 5) const uint NODE_FETCH = 0u;  // HVK_FETCH_*
 layout(constant_id = 8) const uint SAMPLER = 0u;  // HVK_SAMPLER_*, see samplers.glsl
+layout(constant_id = 9) const uint INTERSECT = 0u;  // HVK_INTERSECT_*, see intersect.glsl
+layout(constant_id = 10) const uint ORIGIN = 0u;  // HVK_ORIGIN_*, see origin.glsl
 layout(constant_id = 11) const uint STRATA_X = 1u;  // SAMPLER_STRATIFIED: strata columns, divides SPP
 // Adaptive sampling: cast ADAPTIVE rays first and stop there when they all agree (0: off).
 layout(constant_id = 12) const uint ADAPTIVE = 0u;
@@ -19,6 +21,7 @@ layout(constant_id = 12) const uint ADAPTIVE = 0u;
 #include "rng.glsl"
 #include "samplers.glsl"
 #include "intersect.glsl"
+#include "origin.glsl"
 #include "trace.glsl"
 layout(set = 0, binding = 1, rgba32f) uniform readonly image2D g_position;
 layout(set = 0, binding = 2, rgba32f) uniform readonly image2D g_normal;
@@ -36,20 +39,28 @@ void main() {
     if (pos.w == 0.0) {
         // no surface, no rays: factor 0
     } else if (SKIP_HORIZON && dot(n, frame.light.xyz - pos.xyz) <= -frame.light.w) {
-        // The whole light ball lies behind the surface's tangent plane: every segment to it
-        // leaves through the surface itself, so every ray is blocked (for closed geometry, which
-        // the bit-identity test checks) and the direct light is zero anyway.
+        // The whole light ball lies behind the surface's tangent plane: every sample does (rule
+        // below), so the factor is 1 with no rays.
         blocked = 1.0;
         horizon = true;
     } else {
-        vec3 o = pos.xyz + frame.ray.x * n;
+        vec3 o = shadow_origin(pos.xyz, n);
         uint s;
         for (s = 0u; s < SPP; ++s) {
             if (ADAPTIVE > 0u && s == ADAPTIVE && (blocked == 0.0 || blocked == float(ADAPTIVE))) {
                 stopped = true;  // the first round agrees: no more rays (this can miss thin penumbrae)
                 break;
             }
-            vec3 d = light_point(px, s, frame.dims.z, o, frame.light.xyz, frame.light.w) - o;
+            vec3 x = light_point(px, s, frame.dims.z, o, frame.light.xyz, frame.light.w);
+            // A light point behind the receiver's tangent plane is hidden by the receiver itself:
+            // the segment from p enters the surface at once. Traced from the lifted origin o it
+            // could slip past a nearby edge (at grazing light, even far from it): a light leak.
+            // The converged reference defines the true factor the same way.
+            if (dot(n, x - pos.xyz) <= 0.0) {
+                blocked += 1.0;
+                continue;
+            }
+            vec3 d = x - o;
             float tmax = 1.0;  // the segment ends at its light point
             uint hit;
             // HVK_SKIP_ENCLOSURE: frame.counts.y is 0 unless the host proved the skip exact.

@@ -26,6 +26,8 @@ from .native import (
     ACCEL_MODES,
     HVK_ERROR_INVALID_ARGUMENT,
     HVK_ERROR_UNSUPPORTED,
+    INTERSECTS,
+    ORIGINS,
     PRIMARY_MODES,
     SAMPLERS,
     SKIPS,
@@ -179,6 +181,12 @@ def _add_common(p: argparse.ArgumentParser) -> None:
                    "biased")  # fmt: skip
     p.add_argument("--adaptive", type=int_in(0, MAX_SPP - 1, "--adaptive"), default=0, metavar="N",
                    help="cast N rays first and the rest only where they disagree (0: off; N < --spp)")  # fmt: skip
+    p.add_argument("--intersect", choices=list(INTERSECTS), default="watertight",
+                   help="ray-triangle test: watertight (default; Woop et al., with conservative BVH boxes) or "
+                   "mt (Moller-Trumbore, the thesis's)")  # fmt: skip
+    p.add_argument("--origin", choices=list(ORIGINS), default="ulp",
+                   help="shadow-ray origin: ulp (default; ulps of the position, Waechter-Binder) or fixed "
+                   "(1e-4 of the scene size along the normal, the thesis's rule)")  # fmt: skip
     p.add_argument("--skips", type=skips, default=None, help="work skips: 'auto' (bvh: enclosure,horizon; none and "
                    "spheres: none, as the thesis), 'none', or a list of enclosure,horizon")  # fmt: skip
 
@@ -251,6 +259,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--mesh", type=Path, help="place this mesh in the room instead of the boxes")
     s.add_argument("--export", type=Path, required=True, help="scene.npz or scene.obj")
 
+    st = sub.add_parser("stability", help="run the numerical-stability suite; one row per check, exit 1 on a failure")
+    st.add_argument("--quick", action="store_true", help="small sizes (seconds, not minutes)")
+    st.add_argument("--out", type=Path, help="also write the table as CSV (atomically)")
+    st.add_argument("--device", help="device index or name substring")
+
     i = sub.add_parser("info", help="list devices; show the chosen one's driver and limits")
     i.add_argument("--device", help="device index or name substring")
     return parser
@@ -298,7 +311,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     _check_adaptive(args.adaptive, args.spp)
     spec = SweepSpec(resolutions=args.res, accels=args.accel, primary=args.primary, spp=args.spp,
                      frames=args.frames, warmup=args.warmup, seed=args.seed, skips=args.skips,
-                     sampler=args.sampler, adaptive=args.adaptive)  # fmt: skip
+                     sampler=args.sampler, intersect=args.intersect, origin=args.origin,
+                     adaptive=args.adaptive)  # fmt: skip
     if args.mesh is not None:
         mesh = mesh_scene(args.mesh)  # fails on a bad mesh before any device work
         scenes = [(0, lambda: mesh)]
@@ -306,6 +320,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         scenes = [(k, _scene_factory(None, k, args.seed)) for k in range(1, args.steps + 1)]
     with _open_renderer(args.device) as r:
         _check_resolutions(r, spec.resolutions)
+        _note_fp64(r, args.intersect)
         progress = Progress(len(scenes) * len(spec.resolutions) * len(spec.accels))
         try:
             rows = run_sweep(r, scenes, spec, on_case=progress.step, on_done=progress.advance,
@@ -344,6 +359,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     width, height = args.res
     with _open_renderer(args.device) as r:
         _check_resolutions(r, [args.res])
+        _note_fp64(r, args.intersect)
         if args.accel == "auto":
             args.accel, note = choose_accel(
                 scene, width, height, spp=args.spp, frames=1, loop_cap=r.device.loop_iteration_cap
@@ -352,6 +368,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         upload(r, scene)
         r.configure(frame_config(scene, width, height, spp=args.spp, accel=args.accel, primary=args.primary,
                                  seed=args.seed, skips=args.skips, sampler=args.sampler,
+                                 intersect=args.intersect, origin=args.origin,
                                  adaptive=args.adaptive))  # fmt: skip
         t = r.render(1)
         shadow = r.read_shadow()
@@ -483,8 +500,33 @@ def cmd_info(args: argparse.Namespace) -> int:
     print(f"device-local heap: {d.device_local_heap_bytes >> 20} MiB")
     print(f"maxComputeWorkGroupInvocations: {d.max_compute_work_group_invocations}")
     print(f"subgroup size: {d.subgroup_size}")
+    fp64 = "yes (watertight ties settled in double)" if d.shader_float64 else "no (watertight ties stay ties)"
+    print(f"shaderFloat64: {fp64}")
     print(f"timestamps: {d.timestamp_valid_bits} valid bits, period {d.timestamp_period_ns} ns")
     return 0
+
+
+def cmd_stability(args: argparse.Namespace) -> int:
+    from . import stability
+
+    _check_out_suffix(args.out, ".csv", "--out")
+    with _open_renderer(args.device) as r:
+        print(f"hybridvk stability on {r.device.name} ({r.device.driver}){' --quick' if args.quick else ''}")
+        rows = stability.run_suite(r, stability.QUICK if args.quick else stability.FULL,
+                                   on_row=lambda row: print(stability.format_row(row), flush=True))  # fmt: skip
+        _validation_clean(r)
+    if args.out is not None:
+        stamp = {"device": r.device.name, "driver": r.device.driver, "commit": source_commit(), "date": utc_now()}
+        write_csv([{**row.as_dict(), **stamp} for row in rows], args.out, stability.CSV_COLUMNS)
+    failed = [row for row in rows if row.passed is False]
+    print(f"{len(rows)} checks, {len(failed)} failed")
+    return 1 if failed else 0
+
+
+def _note_fp64(r: Renderer, intersect: str) -> None:
+    if intersect == "watertight" and not r.device.shader_float64:
+        note = "the watertight test runs without its double-precision tie-break (underflows stay ties; no leaks)"
+        print(f"hybridvk: note: {r.device.name} has no shaderFloat64: {note}", file=sys.stderr)
 
 
 def _note(progress: Progress, line: str) -> None:
@@ -505,6 +547,7 @@ VERBS = {
     "reference": cmd_reference,
     "scene": cmd_scene,
     "info": cmd_info,
+    "stability": cmd_stability,
 }
 
 

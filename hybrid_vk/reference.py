@@ -9,6 +9,8 @@ than from the native code, so an agreement between the two is evidence, not an e
 * ``first_hit`` / ``closest_hit`` are Moller-Trumbore with exactly the rules of
   glsl/common/intersect.glsl (det == 0 misses, u in [0, 1], v >= 0, u + v <= 1, 0 < t < tmax);
 * ``shadow_factor_reference`` and ``count_tests_*`` follow shadow.comp and trace.glsl;
+* ``ulp_origins`` is origin.glsl's ulp rule in float32, bit for bit (its offsets are a few ulps,
+  so only the shader's own roundings reproduce them);
 * ``camera_rays`` / ``primary_reference`` follow frame_params (native/passes.cpp) and primary.comp.
 
 Arrays in, arrays out, no state. Rows are image rows with row 0 at the top, columns are x.
@@ -17,9 +19,13 @@ Arrays in, arrays out, no state. Rows are image rows with row 0 at the top, colu
 from __future__ import annotations
 
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from .native import FrameConfig
 
 F64 = npt.NDArray[np.float64]
 U32 = npt.NDArray[np.uint32]
@@ -324,20 +330,45 @@ def closest_hit(triangles: npt.ArrayLike, origins: npt.ArrayLike, dirs: npt.Arra
     return best_t, best_i
 
 
-def shadow_first_blockers(triangles: npt.ArrayLike, origins: npt.ArrayLike, targets: npt.ArrayLike) -> I64:
-    """(P, S) first blocking triangle of each segment origin[p] -> target[p, s]; -1 if unblocked."""
+UNBLOCKED = -1
+BEHIND = -2  # the light point lies behind the receiver's tangent plane: blocked by it, not traced
+
+
+def behind_receiver(position: npt.ArrayLike, normal: npt.ArrayLike, targets: npt.ArrayLike) -> Bool:
+    """(P, S): light points behind the tangent plane of their surface pixel (shadow.comp's
+    dot(n, x - p) <= 0), for the G-buffer (H, W, 4) and targets (P, S, 3) of shadow_segments."""
+    pos, nrm = np.asarray(position, dtype=np.float64), np.asarray(normal, dtype=np.float64)
+    surface = pos[..., 3] != 0.0
+    p, n = pos[surface][:, None, :3], nrm[surface][:, None, :3]
+    behind: Bool = ((np.asarray(targets, dtype=np.float64) - p) * n).sum(axis=-1) <= 0.0
+    return behind
+
+
+def shadow_first_blockers(
+    triangles: npt.ArrayLike, origins: npt.ArrayLike, targets: npt.ArrayLike, behind: npt.ArrayLike | None = None
+) -> I64:
+    """(P, S) first blocking triangle of each segment origin[p] -> target[p, s]; UNBLOCKED (-1) if
+    none; BEHIND (-2), untraced, where `behind` (behind_receiver) is set. Blocked means != -1."""
     o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
     tg = np.asarray(targets, dtype=np.float64).reshape(len(o), -1, 3)
     spp = tg.shape[1]
-    ray_o = np.repeat(o, spp, axis=0)
-    return first_hit(triangles, ray_o, tg.reshape(-1, 3) - ray_o, 1.0).reshape(len(o), spp)
+    skip = np.zeros((len(o), spp), dtype=bool) if behind is None else np.asarray(behind, dtype=bool)
+    out = np.full((len(o), spp), BEHIND, dtype=np.int64)
+    ray_o = np.repeat(o, spp, axis=0)[~skip.reshape(-1)]
+    out[~skip] = first_hit(triangles, ray_o, tg.reshape(-1, 3)[~skip.reshape(-1)] - ray_o, 1.0)
+    return out
 
 
 def shadow_reference(
-    triangles: npt.ArrayLike, origins: npt.ArrayLike, targets: npt.ArrayLike, *, adaptive: int = 0
+    triangles: npt.ArrayLike,
+    origins: npt.ArrayLike,
+    targets: npt.ArrayLike,
+    *,
+    behind: npt.ArrayLike | None = None,
+    adaptive: int = 0,
 ) -> F64:
-    """(P,) fraction of each origin's segments (to its S targets) blocked by any triangle."""
-    return adaptive_fraction(shadow_first_blockers(triangles, origins, targets) >= 0, adaptive)
+    """(P,) fraction of each origin's segments (to its S targets) blocked."""
+    return adaptive_fraction(shadow_first_blockers(triangles, origins, targets, behind) != UNBLOCKED, adaptive)
 
 
 def adaptive_fraction(blocked: npt.ArrayLike, adaptive: int) -> F64:
@@ -352,6 +383,33 @@ def adaptive_fraction(blocked: npt.ArrayLike, adaptive: int) -> F64:
     return fraction
 
 
+ORIGIN_ULPS = np.float32(256.0)  # origin.glsl
+
+
+def ulp_origin_fallback(max_coordinate: float) -> tuple[np.float32, np.float32]:
+    """(absolute offset, threshold) of the ulp rule for a scene whose largest |coordinate| is
+    ``max_coordinate``, as native/passes.cpp set_ulp_origin derives frame.ray.y and .z."""
+    threshold = np.maximum(np.float32(max_coordinate) / np.float32(32.0), np.finfo(np.float32).tiny)
+    ulp = np.nextafter(threshold, np.float32(np.inf)) - threshold
+    return ORIGIN_ULPS * ulp, threshold
+
+
+def ulp_origins(position: npt.ArrayLike, normal: npt.ArrayLike, *, max_coordinate: float) -> npt.NDArray[np.float32]:
+    """origin.glsl's ORIGIN_ULP in float32: each coordinate moves int(256 n) ulps away from 0's
+    side (Waechter & Binder), or, below the threshold, by the absolute offset times n."""
+    p = np.asarray(position, dtype=np.float32)
+    n = np.asarray(normal, dtype=np.float32)
+    offset, threshold = ulp_origin_fallback(max_coordinate)
+    of = (ORIGIN_ULPS * n).astype(np.int32)  # GLSL ivec3(float) truncates toward zero too
+    with np.errstate(over="ignore"):
+        moved = (p.view(np.int32) + np.where(p < 0, -of, of)).view(np.float32)
+    near_zero: npt.NDArray[np.float32] = p + offset * n  # float32 product, then float32 sum
+    return np.where(np.abs(p) < threshold, near_zero, moved)
+
+
+ORIGIN_RULES = ("fixed", "ulp")
+
+
 def shadow_segments(
     position: npt.ArrayLike,
     normal: npt.ArrayLike,
@@ -362,19 +420,45 @@ def shadow_segments(
     radius: float,
     offset: float,
     sampler: str = "cone",
+    origin: str = "fixed",
+    max_coordinate: float = 0.0,
 ) -> tuple[Bool, F64, F64]:
     """(surface mask (H, W), origins (P, 3), targets (P, spp, 3)) of shadow.comp's rays.
 
     ``position``/``normal`` are the G-buffer, (H, W, 4); a pixel has a surface where position.w
-    != 0. Origins are pushed ``offset`` along the (viewer-facing) normal, as the shader does.
+    != 0. Origin rule ``fixed``: pushed ``offset`` along the (viewer-facing) normal, as the
+    shader does; ``ulp``: :func:`ulp_origins` with the scene's largest |coordinate|.
     """
     pos = np.asarray(position, dtype=np.float64)
     nrm = np.asarray(normal, dtype=np.float64)
     height, width = pos.shape[:2]
     surface = pos[..., 3] != 0.0
-    all_origins = pos[..., :3] + float(offset) * nrm[..., :3]
+    if origin == "fixed":
+        all_origins = pos[..., :3] + float(offset) * nrm[..., :3]
+    elif origin == "ulp":
+        p32, n32 = np.asarray(position, np.float32)[..., :3], np.asarray(normal, np.float32)[..., :3]
+        all_origins = ulp_origins(p32, n32, max_coordinate=max_coordinate).astype(np.float64)
+    else:
+        raise ValueError(f"unknown origin rule {origin!r}")
     targets = light_samples(sampler, all_origins, width, height, spp=spp, seed=seed, center=center, radius=radius)
     return surface, all_origins[surface], targets[surface]
+
+
+def frame_segments(
+    cfg: FrameConfig, position: npt.ArrayLike, normal: npt.ArrayLike, *, max_coordinate: float
+) -> tuple[Bool, F64, F64, Bool]:
+    """shadow_segments for a FrameConfig, with the light and offset rounded to float32 as the device
+    receives them, plus behind_receiver: (surface, origins, targets, behind)."""
+
+    def f32(v: float) -> float:
+        return float(np.float32(v))
+
+    surface, origins, targets = shadow_segments(
+        position, normal, spp=cfg.spp, seed=cfg.seed, center=tuple(f32(c) for c in cfg.light_center),
+        radius=f32(cfg.light_radius), offset=f32(cfg.shadow_offset), sampler=cfg.sampler, origin=cfg.origin,
+        max_coordinate=max_coordinate,
+    )  # fmt: skip
+    return surface, origins, targets, behind_receiver(position, normal, targets)
 
 
 def shadow_factor_reference(
@@ -388,21 +472,26 @@ def shadow_factor_reference(
     radius: float,
     offset: float,
     sampler: str = "cone",
+    origin: str = "fixed",
+    max_coordinate: float = 0.0,
     adaptive: int = 0,
 ) -> F64:
     """(H, W) shadow factor of shadow.comp from a G-buffer; 0 where there is no surface."""
     surface, origins, targets = shadow_segments(
-        position, normal, spp=spp, seed=seed, center=center, radius=radius, offset=offset, sampler=sampler
-    )
+        position, normal, spp=spp, seed=seed, center=center, radius=radius, offset=offset, sampler=sampler,
+        origin=origin, max_coordinate=max_coordinate,
+    )  # fmt: skip
     out = np.zeros(surface.shape)
-    out[surface] = shadow_reference(triangles, origins, targets, adaptive=adaptive)
+    behind = behind_receiver(position, normal, targets)
+    out[surface] = shadow_reference(triangles, origins, targets, behind=behind, adaptive=adaptive)
     return out
 
 
 def count_tests_none(first_blockers: npt.ArrayLike, triangle_count: int) -> int:
-    """Ray-triangle tests of ACCEL_NONE: a segment tests triangles 0..first blocker, or all of them."""
+    """Ray-triangle tests of ACCEL_NONE: a segment tests triangles 0..first blocker, all of them if
+    unblocked, none if behind the receiver."""
     f = np.asarray(first_blockers, dtype=np.int64)
-    return int(np.where(f >= 0, f + 1, triangle_count).sum())
+    return int(np.where(f >= 0, f + 1, np.where(f == BEHIND, 0, triangle_count)).sum())
 
 
 def count_tests_spheres(
@@ -421,8 +510,10 @@ def count_tests_spheres(
     f = np.asarray(first_blockers, dtype=np.int64).reshape(-1)
     o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
     tg = np.asarray(targets, dtype=np.float64).reshape(len(o), -1, 3)
-    ray_o = np.repeat(o, tg.shape[1], axis=0)
-    d = tg.reshape(-1, 3) - ray_o
+    traced = f != BEHIND  # the rest cost no test
+    f = f[traced]
+    ray_o = np.repeat(o, tg.shape[1], axis=0)[traced]
+    d = tg.reshape(-1, 3)[traced] - ray_o
     sph = np.asarray(spheres, dtype=np.float64).reshape(-1, 4)
     rng = np.asarray(ranges, dtype=np.int64).reshape(-1, 2)
     # hit_sphere: closest point of the segment to the centre, within the radius (inclusive).

@@ -90,7 +90,8 @@ class Scene:
     # The first so many triangles (object 0) are the room: a convex enclosure around camera and
     # light, which shadow rays may skip (the native side checks convexity and containment).
     enclosure_triangles: int = 0
-    # Every mesh in the scene closed (watertight)? Only then is the horizon skip exact.
+    # Every mesh in the scene closed (watertight)? Recorded for the converged reference's cache key;
+    # the horizon skip no longer depends on it (shadow.comp's behind-the-receiver rule).
     closed: bool = False
 
     @property
@@ -287,9 +288,11 @@ def place_mesh(v: npt.NDArray[np.float64], f: npt.NDArray[np.int64], name: str =
 DEFAULT_SKIPS: dict[str, tuple[str, ...]] = {"none": (), "spheres": (), "bvh": ("enclosure", "horizon")}
 
 
-def default_skips(scene: Scene, accel: str) -> tuple[str, ...]:
-    """The mode's default skips, less `horizon` for an open mesh, where it would not be exact."""
-    return tuple(s for s in DEFAULT_SKIPS.get(accel, ()) if s != "horizon" or scene.closed)
+def default_skips(accel: str) -> tuple[str, ...]:
+    """The mode's default skips. `horizon` is exact for every scene: a light point behind the
+    receiver's tangent plane counts as blocked in every pass (shadow.comp), so a light ball wholly
+    behind it is factor 1 whether or not rays are cast."""
+    return DEFAULT_SKIPS.get(accel, ())
 
 
 def upload(renderer: Renderer, scene: Scene) -> float:
@@ -315,6 +318,8 @@ def frame_config(
     seed: int = 1,
     skips: tuple[str, ...] | None = None,
     sampler: str = "cone",
+    intersect: str = "watertight",
+    origin: str = "ulp",
     adaptive: int = 0,
 ) -> FrameConfig:
     extent = scene.extent()
@@ -334,8 +339,10 @@ def frame_config(
         light_center=scene.light.center,
         light_radius=scene.light.radius,
         shadow_offset=shadow_offset(scene),
-        skips=default_skips(scene, accel) if skips is None else skips,
+        skips=default_skips(accel) if skips is None else skips,
         sampler=sampler,
+        intersect=intersect,
+        origin=origin,
         adaptive=adaptive,
     )
 

@@ -50,11 +50,11 @@ struct BuildNode {
     bool distinct = false;  // known to hold no exact duplicates (so neither do its descendants)
 };
 
-// Exact duplicates compare equal here: the same v0, e1, e2 bits (-0 and +0 differ, which only
+// Exact duplicates compare equal here: the same v0, v1, v2 bits (-0 and +0 differ, which only
 // keeps a duplicate, never drops a distinct triangle).
 int compare_triangles(const ShadowTriangle& a, const ShadowTriangle& b) {
-    const float ka[9] = {a.v0.x, a.v0.y, a.v0.z, a.e1.x, a.e1.y, a.e1.z, a.e2.x, a.e2.y, a.e2.z};
-    const float kb[9] = {b.v0.x, b.v0.y, b.v0.z, b.e1.x, b.e1.y, b.e1.z, b.e2.x, b.e2.y, b.e2.z};
+    const float ka[9] = {a.v0.x, a.v0.y, a.v0.z, a.v1.x, a.v1.y, a.v1.z, a.v2.x, a.v2.y, a.v2.z};
+    const float kb[9] = {b.v0.x, b.v0.y, b.v0.z, b.v1.x, b.v1.y, b.v1.z, b.v2.x, b.v2.y, b.v2.z};
     return std::memcmp(ka, kb, sizeof ka);
 }
 
@@ -304,7 +304,10 @@ struct Builder {
 };
 
 // Boxes are padded outward by a few ulps of their largest coordinate, so rounding in the
-// device's slab test can never cull a triangle that the exact triangle test would hit.
+// device's slab test can never cull a triangle that the exact triangle test would hit. The boxes
+// bound the stored corners exactly, so the padding covers position-space rounding only; the
+// watertight mode also scales the far slab distances (glsl/common/bvh.glsl, Ize 2013), which
+// covers the rounding of t, relative to the distance from the ray origin, at any magnitude.
 Vec4 padded(const float* v, float magnitude, float sign, uint32_t w) {
     const float pad = 4.0f * std::numeric_limits<float>::epsilon() * magnitude;
     Vec4 out{v[0] + sign * pad, v[1] + sign * pad, v[2] + sign * pad, 0.0f};
@@ -324,8 +327,8 @@ Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t 
     for (uint32_t i = 0; i < count; ++i) {
         const ShadowTriangle& t = tris[first + i];
         const float v0[3] = {t.v0.x, t.v0.y, t.v0.z};
-        const float v1[3] = {t.v0.x + t.e1.x, t.v0.y + t.e1.y, t.v0.z + t.e1.z};
-        const float v2[3] = {t.v0.x + t.e2.x, t.v0.y + t.e2.y, t.v0.z + t.e2.z};
+        const float v1[3] = {t.v1.x, t.v1.y, t.v1.z};
+        const float v2[3] = {t.v2.x, t.v2.y, t.v2.z};
         Box box;
         box.grow(v0);
         box.grow(v1);

@@ -43,7 +43,7 @@ from hybrid_vk import peers
 from hybrid_vk.bench import source_commit, utc_now
 from hybrid_vk.cli import UsageError, _open_renderer, _validation_clean, choices, int_in, resolution, skips
 from hybrid_vk.native import HVK_ERROR_INVALID_ARGUMENT, HVK_ERROR_UNSUPPORTED, NativeError, Renderer
-from hybrid_vk.reference import camera_rays, shadow_first_blockers, shadow_segments
+from hybrid_vk.reference import UNBLOCKED, camera_rays, frame_segments, shadow_first_blockers
 from hybrid_vk.report import format_table, write_csv
 from hybrid_vk.scene import MAX_STEP, SceneError, frame_config, thesis_scene, upload
 
@@ -140,10 +140,12 @@ def run_step(r: Renderer, step: int, args: argparse.Namespace, stamp: dict[str, 
     counts = r.count_tests()
     stats = r.scene_stats()
     applied = [s for s in cfg.skips if s != "enclosure" or stats.enclosure_skip_applied]
-    surface, origins, targets = shadow_segments(
-        position, normal, spp=cfg.spp, seed=cfg.seed, center=cfg.light_center, radius=cfg.light_radius,
-        offset=cfg.shadow_offset, sampler=cfg.sampler,
-    )  # fmt: skip
+    # The segments exactly as shadow.comp forms them; those toward light points behind the
+    # receiver's tangent plane are blocked by rule there (not traced), and the peers' answers get
+    # the same rule below, though they trace every segment.
+    surface, origins, targets, behind = frame_segments(
+        cfg, position, normal, max_coordinate=float(np.abs(scene.triangles()).max())
+    )
     shadow_rays = peers.segment_rays(origins, targets)
     if len(shadow_rays) != counts.shadow_rays:
         raise RuntimeError(f"step {step}: {len(shadow_rays)} segments from the G-buffer but the shader counted "
@@ -187,7 +189,7 @@ def run_step(r: Renderer, step: int, args: argparse.Namespace, stamp: dict[str, 
     pixels = len(origins)
     n_check = max(1, min(pixels, args.check_pixels, int(args.check_pairs // (cfg.spp * len(tris)))))
     pick = np.sort(np.random.default_rng(args.seed).choice(pixels, n_check, replace=False))
-    ref_flags = shadow_first_blockers(tris, origins[pick], targets[pick]) >= 0  # (n_check, spp)
+    ref_flags = shadow_first_blockers(tris, origins[pick], targets[pick], behind[pick]) != UNBLOCKED  # (n, spp)
     ours_factor = ours_shadow[surface].astype(np.float64)
     tolerance = 1e-3 * scene.extent()
 
@@ -222,7 +224,7 @@ def run_step(r: Renderer, step: int, args: argparse.Namespace, stamp: dict[str, 
     for tracer in tracers:
         occ, hit = queries[tracer.name]
         occ_res, hit_res = answers[tracer.name]
-        flags = occ.read(occ_res)
+        flags = occ.read(occ_res) | behind.reshape(-1)
         factors = peers.pixel_factors(flags, cfg.spp)
         tm = times[tracer.name]
         mrays = len(shadow_rays) / (_median(tm.shadow) * 1e3)

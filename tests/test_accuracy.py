@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import csv
+import math
 import os
 import subprocess
 import sys
@@ -80,6 +81,14 @@ def test_convergence_slope(renderer: Renderer, setup: Setup, sampler: str, lo: f
 N_SPP, K_SEEDS = 32, 16
 
 
+NULL_RATE = 0.0027  # P(|z| > 3) for a standard normal
+
+
+def _excess_limit(judged: int) -> float:
+    """The outlier fraction 4 standard errors above the null rate: beyond it, bias is evident."""
+    return NULL_RATE + 4.0 * math.sqrt(NULL_RATE * (1 - NULL_RATE) / judged)
+
+
 def _z_outliers(renderer: Renderer, setup: Setup, sampler: str) -> tuple[float, int]:
     """Fraction of penumbra pixels whose mean over K seeds is more than 3 binomial standard
     deviations, sqrt(p (1 - p) / (N K)), from the reference; and how many pixels were judged."""
@@ -96,15 +105,15 @@ def test_cone_is_unbiased(renderer: Renderer, setup: Setup) -> None:
     frac, judged = _z_outliers(renderer, setup, "cone")
     print(f"cone: |z| > 3 on {frac:.4f} of {judged} penumbra pixels")
     assert judged > 200
-    assert frac < 0.01, f"cone sampler looks biased: |z| > 3 on {frac:.2%} of pixels (expected about 0.27 %)"
+    assert frac < _excess_limit(judged), f"cone looks biased: |z| > 3 on {frac:.2%} of pixels (expected 0.27 %)"
 
 
 @pytest.mark.parametrize("sampler", ["volume", "surface", "thesis"])
 def test_biased_samplers_fail_the_unbiasedness_test(renderer: Renderer, setup: Setup, sampler: str) -> None:
     """The same test rejects the samplers that do not estimate the visible cap's blocked fraction."""
-    frac, _ = _z_outliers(renderer, setup, sampler)
-    print(f"{sampler}: |z| > 3 on {frac:.4f} of penumbra pixels: biased, as expected")
-    assert frac > 0.03, f"{sampler} passed the unbiasedness test ({frac:.2%}); it should not"
+    frac, judged = _z_outliers(renderer, setup, sampler)
+    print(f"{sampler}: |z| > 3 on {frac:.4f} of {judged} penumbra pixels: biased, as expected")
+    assert frac > _excess_limit(judged), f"{sampler} passed the unbiasedness test ({frac:.2%}); it should not"
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:

@@ -214,6 +214,22 @@ def test_each_skip_is_bit_identical(renderer: Renderer, accel: str, primary: str
         assert float(np.mean(off == 1.0)) > 0.01  # pixels the skip answers without rays do exist
 
 
+@pytest.mark.parametrize("origin", ["ulp", "fixed"])
+def test_horizon_skip_is_bit_identical_on_many_small_boxes(renderer: Renderer, origin: str) -> None:
+    """Step 7's small boxes put many receivers near an edge with the light grazing their face: the
+    case where rays traced from the lifted origin used to leak round the edge (165 of 19 200
+    pixels differed at 160x120, spp 8, before the behind-the-receiver rule)."""
+    scene = thesis_scene(7)
+    upload(renderer, scene)
+    cfg = frame_config(scene, 160, 120, spp=8, accel="bvh", seed=3, origin=origin)
+    shadows = []
+    for skips in (("enclosure",), ("enclosure", "horizon")):
+        renderer.configure(dataclasses.replace(cfg, skips=skips))
+        renderer.render(1)
+        shadows.append(renderer.read_shadow())
+    assert np.array_equal(shadows[0], shadows[1])
+
+
 def test_skips_together_cut_work(renderer: Renderer) -> None:
     scene = thesis_scene(3)
     upload(renderer, scene)
@@ -248,12 +264,20 @@ def test_enclosure_skip_refused_when_geometry_touches_a_wall(renderer: Renderer)
     assert renderer.scene_stats().enclosure_skip_applied == 0
 
 
-def test_horizon_skip_is_off_by_default_for_open_meshes(renderer: Renderer) -> None:
-    tri = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-    open_scene = place_mesh(tri, np.arange(3).reshape(1, 3))
+def test_horizon_skip_is_exact_for_open_meshes_too(renderer: Renderer) -> None:
+    """A light point behind the receiver counts as blocked in every pass, so the skip is exact
+    (and on by default) for an open mesh as for a closed one: here a single two-sided quad."""
+    quad = np.array([[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [-1.0, 0.0, 1.0]])
+    tilt = np.array([[1.0, 0.0, 0.0], [0.0, 0.6, 0.8], [0.0, -0.8, 0.6]])  # faces the camera, its back to the light
+    open_scene = place_mesh(quad @ tilt.T, np.array([[0, 1, 2], [0, 2, 3]]))
     assert not open_scene.closed and thesis_scene(1).closed
-    assert frame_config(open_scene, 8, 8, accel="bvh").skips == ("enclosure",)
-    assert frame_config(thesis_scene(1), 8, 8, accel="bvh").skips == ("enclosure", "horizon")
+    assert frame_config(open_scene, 8, 8, accel="bvh").skips == ("enclosure", "horizon")
+    upload(renderer, open_scene)
+    on, _ = _frame(renderer, open_scene, "bvh", skips=("enclosure", "horizon"))
+    answered = renderer.count_tests()
+    off, _ = _frame(renderer, open_scene, "bvh", skips=("enclosure",))
+    assert answered.rays_cast < renderer.count_tests().rays_cast, "the skip should answer some pixels here"
+    assert np.array_equal(on, off)
 
 
 def test_rays_cast_leave_out_the_horizon_skip(renderer: Renderer) -> None:

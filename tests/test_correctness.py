@@ -53,10 +53,11 @@ def _config(
     seed: int = SEED,
     sampler: str = "volume",
     adaptive: int = 0,
+    origin: str = "fixed",
+    intersect: str = "mt",
 ) -> FrameConfig:
-    return frame_config(
-        scene, width, height, spp=spp, accel=accel, primary=primary, seed=seed, sampler=sampler, adaptive=adaptive
-    )
+    return frame_config(scene, width, height, spp=spp, accel=accel, primary=primary, seed=seed, sampler=sampler,
+                        origin=origin, intersect=intersect, adaptive=adaptive)  # fmt: skip
 
 
 def _render(r: Renderer, cfg: FrameConfig) -> Frame:
@@ -76,7 +77,7 @@ class ShadowReference:
     surface: npt.NDArray[np.bool_]  # (H, W)
     origins: F64  # (P, 3)
     targets: F64  # (P, spp, 3)
-    blockers: npt.NDArray[np.int64]  # (P, spp) first blocking triangle, -1 if none
+    blockers: npt.NDArray[np.int64]  # (P, spp) first blocking triangle, -1 if none, -2 behind the receiver
 
 
 def _shadow_reference(scene: Scene, cfg: FrameConfig, frame: Frame) -> ShadowReference:
@@ -91,10 +92,14 @@ def _shadow_reference(scene: Scene, cfg: FrameConfig, frame: Frame) -> ShadowRef
         radius=_f32(cfg.light_radius),
         offset=_f32(cfg.shadow_offset),
         sampler=cfg.sampler,
+        origin=cfg.origin,
+        max_coordinate=float(np.abs(scene.triangles()).max()),
     )
-    blockers = ref.shadow_first_blockers(scene.triangles(), origins, targets)
+    blockers = ref.shadow_first_blockers(
+        scene.triangles(), origins, targets, ref.behind_receiver(frame.position, frame.normal, targets)
+    )
     factor = np.zeros(surface.shape)
-    factor[surface] = ref.adaptive_fraction(blockers >= 0, cfg.adaptive)
+    factor[surface] = ref.adaptive_fraction(blockers != ref.UNBLOCKED, cfg.adaptive)
     return ShadowReference(factor, surface, origins, targets, blockers)
 
 
@@ -405,7 +410,7 @@ def test_adaptive_matches_reference(renderer: Renderer, step_scenes: dict[int, S
     cfg = replace(_config(scene, "bvh", spp=16, sampler=sampler, adaptive=4), skips=("enclosure",))
     frame = _render(renderer, cfg)
     expected = _check_shadow(scene, cfg, frame, f"step 3 {sampler} adaptive 4 of 16")
-    first = expected.blockers[:, :4] >= 0
+    first = expected.blockers[:, :4] != ref.UNBLOCKED
     stopped = first.all(axis=1) | ~first.any(axis=1)
     assert 0.05 < stopped.mean() < 0.995, "the first round should settle some pixels and not all"
     counts = renderer.count_tests()
@@ -431,3 +436,51 @@ def test_cone_samples_lie_on_the_visible_cap() -> None:
     assert (cos_angle >= cos_cone - 1e-12).all()
     # The near side: never farther than the tangent distance.
     assert (np.linalg.norm(to_point, axis=-1) <= np.sqrt(dist**2 - radius**2) + 1e-9).all()
+
+
+# --- 8. Robust modes (issue 5): watertight test, ulp origins ------------------------------------
+
+ROBUST_MODES = [("mt", "ulp"), ("watertight", "fixed"), ("watertight", "ulp")]
+
+
+@pytest.mark.parametrize("accel", ["none", "bvh"])
+@pytest.mark.parametrize("modes", ROBUST_MODES)
+@pytest.mark.parametrize("step", [1, 2, 3])
+def test_robust_modes_match_reference(
+    renderer: Renderer, step_scenes: dict[int, Scene], step: int, modes: tuple[str, str], accel: str
+) -> None:
+    """The ulp origin rule, rebuilt in float32 by the reference, and the watertight test (whose hits
+    differ from the float64 Moller-Trumbore reference only on knife edges) match pixel for pixel."""
+    intersect, origin = modes
+    scene = step_scenes[step]
+    upload(renderer, scene)
+    cfg = _config(scene, accel, intersect=intersect, origin=origin)
+    _check_shadow(scene, cfg, _render(renderer, cfg), f"step {step} {intersect}/{origin} {accel}")
+
+
+@pytest.mark.parametrize("primary", PRIMARIES)
+@pytest.mark.parametrize("step", STEPS)
+def test_watertight_bvh_equals_none(renderer: Renderer, step_scenes: dict[int, Scene], step: int, primary: str) -> None:
+    """Conservative boxes (Ize's scaled far distance plus the host's padding) cull nothing the
+    watertight test would hit: the BVH gives the brute-force image, G-buffer included."""
+    scene = step_scenes[step]
+    upload(renderer, scene)
+    cfg = _config(scene, "none", primary, intersect="watertight", origin="ulp")
+    none = _render(renderer, replace(cfg, skips=()))
+    bvh = _render(renderer, replace(cfg, accel="bvh", skips=()))
+    assert np.array_equal(none.shadow, bvh.shadow)
+    if primary == "ray":
+        assert np.array_equal(none.position, bvh.position)
+
+
+@pytest.mark.parametrize("step", STEPS)
+def test_watertight_equals_mt_except_knife_edges(renderer: Renderer, step_scenes: dict[int, Scene], step: int) -> None:
+    """The two triangle tests decide alike except where a segment grazes an edge within float32
+    rounding: on the thesis scenes at most MIN_SHADOW_MATCH's allowance of pixels may differ."""
+    scene = step_scenes[step]
+    upload(renderer, scene)
+    mt = _render(renderer, _config(scene, "bvh"))
+    wt = _render(renderer, _config(scene, "bvh", intersect="watertight"))
+    differ = int((mt.shadow != wt.shadow).sum())
+    print(f"step {step}: watertight vs mt: {differ} of {mt.shadow.size} pixels differ")
+    assert differ <= (1 - MIN_SHADOW_MATCH) * mt.shadow.size

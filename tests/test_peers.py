@@ -16,7 +16,14 @@ import pytest
 
 from hybrid_vk import peers
 from hybrid_vk.native import FrameConfig, Renderer
-from hybrid_vk.reference import camera_rays, closest_hit, first_hit, shadow_first_blockers, shadow_segments
+from hybrid_vk.reference import (
+    camera_rays,
+    closest_hit,
+    first_hit,
+    frame_segments,
+    shadow_first_blockers,
+    shadow_segments,
+)
 from hybrid_vk.scene import Scene, frame_config, thesis_scene, upload
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "bench_peers.py"
@@ -38,16 +45,16 @@ def _gbuffer_and_shadow(renderer: Renderer, scene: Scene, width: int, height: in
 def test_segment_rays_reproduce_the_shadow_image(renderer: Renderer) -> None:
     scene = thesis_scene(2)
     cfg, position, normal, shadow = _gbuffer_and_shadow(renderer, scene, 40, 30)
-    surface, origins, targets = shadow_segments(position, normal, spp=cfg.spp, seed=cfg.seed,
-                                                center=cfg.light_center, radius=cfg.light_radius,
-                                                offset=cfg.shadow_offset)  # fmt: skip
+    surface, origins, targets, behind = frame_segments(
+        cfg, position, normal, max_coordinate=float(np.abs(scene.triangles()).max())
+    )
     rays = peers.segment_rays(origins, targets)
     assert rays.origins.dtype == rays.vectors.dtype == np.float32 and len(rays) == len(origins) * cfg.spp
     # The float32 segments, as a peer gets them, traced in float64: the device's image, pixel for pixel,
     # in (pixel, sample) order.
-    flags = first_hit(scene.triangles(), rays.origins, rays.vectors, 1.0) >= 0
+    flags = (first_hit(scene.triangles(), rays.origins, rays.vectors, 1.0) >= 0) | behind.reshape(-1)
     assert np.array_equal(
-        flags.reshape(len(origins), -1), shadow_first_blockers(scene.triangles(), origins, targets) >= 0
+        flags.reshape(len(origins), -1), shadow_first_blockers(scene.triangles(), origins, targets, behind) != -1
     )
     factors = peers.pixel_factors(flags, cfg.spp)
     assert 0.05 < float(np.mean(factors > 0)) < 0.95  # shadowed and lit pixels both exist
