@@ -227,8 +227,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="rays per pixel: a list, or a run such as 1,2,4,...,256 (the default)")  # fmt: skip
     a.add_argument("--sampler", type=choices([*SAMPLERS, "all"], "--sampler"), default=["all"],
                    help="samplers, comma-separated, or 'all' (the default)")  # fmt: skip
-    a.add_argument("--adaptive", type=int_list(0, MAX_SPP - 1, "--adaptive"), default=[0, 4],
-                   help="adaptive first rounds to sweep, 0 = off (default 0,4; skipped where not below "
+    a.add_argument("--adaptive", type=int_list(0, MAX_SPP - 1, "--adaptive"), default=[0, 4, 16],
+                   help="adaptive first rounds to sweep, 0 = off (default 0,4,16; skipped where not below "
                    "spp)")  # fmt: skip
     a.add_argument("--seeds", type=int_in(2, 64, "--seeds"), default=4,
                    help="independent seeds per configuration, for error statistics (default 4)")  # fmt: skip

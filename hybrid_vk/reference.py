@@ -142,16 +142,28 @@ def strata_x(spp: int) -> int:
     return max(d for d in range(1, int(np.sqrt(spp)) + 2) if d * d <= spp and spp % d == 0)
 
 
+def strata(spp: int) -> tuple[I64, I64]:
+    """(column, row) of each sample's stratum, samplers.glsl's stratum(): in the order of the first
+    spp Sobol points for a power-of-two spp (every prefix of 2^k samples spread out), else row by row."""
+    nx = strata_x(spp)
+    s = np.arange(spp, dtype=np.uint32)
+    if spp & (spp - 1):
+        return (s % nx).astype(np.int64), (s // nx).astype(np.int64)
+    sx = (_reverse_bits(s).astype(np.uint64) * nx) >> np.uint64(32)
+    sy = (sobol_dim1(s).astype(np.uint64) * (spp // nx)) >> np.uint64(32)
+    return sx.astype(np.int64), sy.astype(np.int64)
+
+
 def stratified_samples(
     origins: npt.ArrayLike, width: int, height: int, spp: int, seed: int, *, center: npt.ArrayLike, radius: float
 ) -> F64:
-    """(H, W, spp, 3) points of sampler ``stratified``: sample s jittered inside stratum
-    (s mod nx, s div nx) of an nx x (spp / nx) grid over the cone's coordinates."""
+    """(H, W, spp, 3) points of sampler ``stratified``: sample s jittered inside stratum strata(spp)[s]
+    of an nx x (spp / nx) grid over the cone's coordinates."""
     ux, uy, _ = _uniforms(width, height, spp, seed)
     nx = strata_x(spp)
-    s = np.arange(spp)
-    cx = ((s % nx) + ux) / nx
-    cy = ((s // nx) + uy) / (spp // nx)
+    sx, sy = strata(spp)
+    cx = (sx + ux) / nx
+    cy = (sy + uy) / (spp // nx)
     ball = volume_samples(width, height, spp, seed, center=center, radius=radius)
     return _cone_points(origins, cx, cy, ball, center=center, radius=radius)
 

@@ -484,3 +484,15 @@ def test_watertight_equals_mt_except_knife_edges(renderer: Renderer, step_scenes
     differ = int((mt.shadow != wt.shadow).sum())
     print(f"step {step}: watertight vs mt: {differ} of {mt.shadow.size} pixels differ")
     assert differ <= (1 - MIN_SHADOW_MATCH) * mt.shadow.size
+
+
+@pytest.mark.parametrize("spp", [1, 2, 8, 16, 64, 12])
+def test_strata_are_a_permutation_with_spread_prefixes(spp: int) -> None:
+    """Each stratum gets exactly one sample; for a power of two every 2^k-sample prefix also takes
+    one stratum of each 2^k-cell coarsening (no two samples of a prefix bunch together)."""
+    sx, sy = ref.strata(spp)
+    nx, ny = ref.strata_x(spp), spp // ref.strata_x(spp)
+    assert sorted(zip(sx.tolist(), sy.tolist(), strict=True)) == [(x, y) for x in range(nx) for y in range(ny)]
+    if spp & (spp - 1) == 0 and spp >= 4:
+        first = set(zip((sx[:4] * 2 // nx).tolist(), (sy[:4] * 2 // ny).tolist(), strict=True))
+        assert first == {(0, 0), (0, 1), (1, 0), (1, 1)}, "the first 4 samples must cover the four quadrants"

@@ -90,6 +90,18 @@ uint sobol_dim1(uint s) {
     return r;
 }
 
+// Which stratum sample s jitters in. For a power-of-two SPP the strata are visited in the order of
+// the first SPP Sobol points, one per stratum (they form a (0, m, 2)-net and the strata are its
+// elementary boxes), so that every prefix of 2^k samples is spread over the light as well:
+// adaptive sampling's first round sees the whole cone. Otherwise row by row.
+uint top_bits(uint x, uint n) { return n == 1u ? 0u : x >> (32u - uint(findMSB(n))); }  // floor(x / 2^32 * n), n = 2^k
+
+uvec2 stratum(uint s) {
+    uint ny = SPP / STRATA_X;
+    if ((SPP & (SPP - 1u)) != 0u) return uvec2(s % STRATA_X, s / STRATA_X);
+    return uvec2(top_bits(bitfieldReverse(s), STRATA_X), top_bits(sobol_dim1(s), ny));
+}
+
 vec2 fraction24(uvec2 x) { return vec2(x >> 8u) * (1.0 / 16777216.0); }  // top 24 bits, exact in float32
 
 vec3 light_point(uvec2 px, uint s, uint seed, vec3 o, vec3 centre, float radius) {
@@ -99,8 +111,7 @@ vec3 light_point(uvec2 px, uint s, uint seed, vec3 o, vec3 centre, float radius)
     if (SAMPLER == SAMPLER_SURFACE) return sample_sphere_surface(u, centre, radius);
     vec2 c = u.xy;
     if (SAMPLER == SAMPLER_STRATIFIED) {
-        uint ny = SPP / STRATA_X;
-        c = (vec2(s % STRATA_X, s / STRATA_X) + u.xy) / vec2(STRATA_X, ny);
+        c = (vec2(stratum(s)) + u.xy) / vec2(STRATA_X, SPP / STRATA_X);
     } else if (SAMPLER == SAMPLER_SOBOL) {
         uvec4 scramble = pcg4d(uvec4(px, 0x50b01u, seed));  // per pixel, per dimension
         c = fraction24(uvec2(owen_scramble(bitfieldReverse(s), scramble.x), owen_scramble(sobol_dim1(s), scramble.y)));
