@@ -10,6 +10,7 @@ import argparse
 import os
 import re
 import sys
+import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
@@ -197,9 +198,38 @@ def _check_resolutions(r: Renderer, res: Sequence[tuple[int, int]]) -> None:
             raise UsageError(f"resolution {w}x{h} exceeds {r.device.name}'s maxImageDimension2D {limit}")
 
 
-def _check_out_suffix(path: Path | None, suffix: str, flag: str) -> None:
-    if path is not None and path.suffix.lower() != suffix:
-        raise UsageError(f"{flag} {str(path)!r} must end in {suffix}")
+def _check_writable_dir(folder: Path, flag: str, path: Path) -> None:
+    """Refuses, before any work, a folder that cannot take a new file (a probe file, never linked)."""
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as e:
+        raise UsageError(f"{flag} {str(path)!r}: cannot write in {str(folder)!r}: {e.strerror}") from None
+
+
+def _check_out_file(path: Path | None, suffixes: Sequence[str], flag: str) -> None:
+    """An output file: the right suffix, in a folder that exists and can be written."""
+    if path is None:
+        return
+    if path.suffix.lower() not in suffixes:
+        raise UsageError(f"{flag} {str(path)!r} must end in {' or '.join(suffixes)}")
+    folder = path.parent
+    if not folder.is_dir():
+        problem = "is not a folder" if folder.exists() else "does not exist"
+        raise UsageError(f"{flag} {str(path)!r}: {str(folder)!r} {problem}")
+    if path.is_dir():
+        raise UsageError(f"{flag} {str(path)!r} is a folder")
+    _check_writable_dir(folder, flag, path)
+
+
+def _check_out_dir(path: Path, flag: str) -> None:
+    """An output folder, created later if missing: it, or its nearest existing parent, must take files."""
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise UsageError(f"{flag} {str(path)!r}: {str(existing)!r} is not a folder")
+    _check_writable_dir(existing, flag, path)
 
 
 def _scene_factory(mesh: Path | None, step: int, seed: int) -> Callable[[], Scene]:
@@ -212,6 +242,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     spec = SweepSpec(resolutions=args.res, accels=args.accel, primary=args.primary, spp=args.spp,
                      frames=args.frames, warmup=args.warmup, seed=args.seed, skips=args.skips,
                      sampler=args.sampler)  # fmt: skip
+    _check_out_dir(args.out, "--out")
     if args.mesh is not None:
         mesh = mesh_scene(args.mesh)  # fails on a bad mesh before any device work
         scenes = [(0, lambda: mesh)]
@@ -249,9 +280,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    _check_out_suffix(args.out, ".png", "--out")
-    _check_out_suffix(args.shadow_out, ".npy", "--shadow-out")
-    _check_out_suffix(args.gbuffer_out, ".npz", "--gbuffer-out")
+    _check_out_file(args.out, [".png"], "--out")
+    _check_out_file(args.shadow_out, [".npy"], "--shadow-out")
+    _check_out_file(args.gbuffer_out, [".npz"], "--gbuffer-out")
     scene = _scene_factory(args.mesh, args.step, args.seed)()
     width, height = args.res
     with _open_renderer(args.device) as r:
@@ -294,6 +325,7 @@ def _save_gbuffer(
 
 
 def cmd_scene(args: argparse.Namespace) -> int:
+    _check_out_file(args.export, [".npz", ".obj"], "--export")
     scene = _scene_factory(args.mesh, args.step, args.seed)()
     export_scene(scene, args.export)
     print(f"{scene.name}: {scene.triangle_count} triangles, {len(scene.object_ranges)} objects -> {args.export}")

@@ -242,6 +242,16 @@ def _ptr(a: npt.NDArray[np.generic], ctype: type) -> object:
     return a.ctypes.data_as(ctypes.POINTER(ctype))
 
 
+def _rows(a: npt.ArrayLike, tail: tuple[int, ...], dtype: type[np.generic], what: str) -> npt.NDArray[np.generic]:
+    """`a` as a contiguous (n, prod(tail)) array of dtype; a NativeError naming it if its shape is not (n, *tail)."""
+    arr = np.asarray(a)
+    if arr.shape[1:] != tail or not np.issubdtype(arr.dtype, np.number):
+        shape = ", ".join(map(str, tail))
+        raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"{what} must be numbers of shape (n, {shape}), got "
+                          f"{arr.dtype} {arr.shape}")  # fmt: skip
+    return np.ascontiguousarray(arr, dtype=dtype).reshape(len(arr), int(np.prod(tail)))
+
+
 def _describe(index: int, d: _DeviceInfo) -> DeviceInfo:
     v = d.api_version
     return DeviceInfo(
@@ -405,13 +415,16 @@ class Renderer:
         """Uploads triangles (M,3,3), face normals (M,3), albedo (M,3), object spheres (K,4) and
         triangle ranges (K,2); the first `enclosure_triangles` (object 0) may form a convex
         enclosure around camera and light. Returns the upload time in ms."""
-        pos = np.ascontiguousarray(positions, dtype=np.float32).reshape(-1, 9)
-        nrm = np.ascontiguousarray(normals, dtype=np.float32).reshape(-1, 3)
-        alb = np.ascontiguousarray(albedo, dtype=np.float32).reshape(-1, 3)
-        sph = np.ascontiguousarray(spheres, dtype=np.float32).reshape(-1, 4)
-        rng = np.ascontiguousarray(ranges, dtype=np.uint32).reshape(-1, 2)
+        pos = _rows(positions, (3, 3), np.float32, "positions")
+        nrm = _rows(normals, (3,), np.float32, "normals")
+        alb = _rows(albedo, (3,), np.float32, "albedo")
+        sph = _rows(spheres, (4,), np.float32, "spheres")
+        rng = _rows(ranges, (2,), np.uint32, "ranges")
         if not (len(pos) == len(nrm) == len(alb)) or len(sph) != len(rng):
             raise NativeError(HVK_ERROR_INVALID_ARGUMENT, "scene arrays disagree in length")
+        if not 0 <= enclosure_triangles <= len(pos):
+            detail = f"enclosure_triangles {enclosure_triangles} not in 0..{len(pos)}"
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, detail)
         ms = ctypes.c_double(0.0)
         _check(
             self._lib.hvk_set_scene(
@@ -434,6 +447,15 @@ class Renderer:
         """Builds images, pipelines and the frame's command buffer; returns pipeline creation ms."""
         if cfg.accel not in ACCEL_MODES or cfg.primary not in PRIMARY_MODES:
             raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown mode {cfg.accel!r}/{cfg.primary!r}")
+        for what, vec, n in (("eye", cfg.eye, 3), ("target", cfg.target, 3), ("up", cfg.up, 3),
+                             ("light_center", cfg.light_center, 3), ("shadow_group", cfg.shadow_group, 2)):  # fmt: skip
+            if len(vec) != n:
+                raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"{what} has {len(vec)} components: {vec!r}")
+        group_x, group_y = cfg.shadow_group
+        for what, value in (("width", cfg.width), ("height", cfg.height), ("spp", cfg.spp),
+                            ("shadow_group x", group_x), ("shadow_group y", group_y)):  # fmt: skip
+            if not isinstance(value, (int, np.integer)) or not 0 <= value <= 0xFFFFFFFF:
+                raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"{what} {value!r} is not an integer in 0..2^32-1")
         c = _Config()
         c.width, c.height, c.spp, c.seed = cfg.width, cfg.height, cfg.spp, cfg.seed & 0xFFFFFFFF
         unknown = set(cfg.skips) - set(SKIPS)
@@ -465,10 +487,12 @@ class Renderer:
         return self._config
 
     def render(self, frames: int = 1) -> FrameTimings:
-        if frames < 1:
-            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, "frames must be >= 1")
+        if not isinstance(frames, (int, np.integer)) or not 1 <= frames <= 0xFFFFFFFF:
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"frames must be an integer >= 1, got {frames!r}")
         out = (_FrameTiming * frames)()
-        _check(self._lib.hvk_render(self._h, frames, out))
+        # One native call per frame: Python sees Ctrl-C between frames, not only after all of them.
+        for i in range(frames):
+            _check(self._lib.hvk_render(self._h, 1, ctypes.byref(out[i])))
         return FrameTimings(**{f: np.array([getattr(t, f) for t in out], dtype=np.float64) for f in _TIMING_FIELDS})
 
     def scene_stats(self) -> SceneStats:

@@ -229,6 +229,8 @@ def mesh_scene(path: str | os.PathLike[str]) -> Scene:
     import trimesh  # imported here: only mesh scenes need it
 
     p = Path(path)
+    if p.is_dir():
+        raise SceneError(f"mesh {p} is a folder, not a file")
     if not p.is_file():
         raise SceneError(f"mesh file not found: {p}")
     try:
@@ -238,28 +240,46 @@ def mesh_scene(path: str | os.PathLike[str]) -> Scene:
         raise SceneError(f"cannot read mesh {p.name}: {type(e).__name__}: {detail}") from None
     if not isinstance(loaded, trimesh.Trimesh):
         raise SceneError(f"mesh {p.name} holds no triangles")
-    v = np.asarray(loaded.vertices, dtype=np.float64)
-    f = np.asarray(loaded.faces, dtype=np.int64)
+    return _place(*_checked_mesh(loaded.vertices, loaded.faces, p.name), name=p.stem)
+
+
+def _checked_mesh(vertices: object, faces: object, label: str) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    """Vertices (N, 3) finite and faces (M >= 1, 3) of integers in 0..N-1, or a SceneError naming the fault."""
+    v = np.asarray(vertices)
+    f = np.asarray(faces)
+    if v.ndim != 2 or v.shape[1] != 3 or not np.issubdtype(v.dtype, np.number):
+        raise SceneError(f"mesh {label}: vertices must be an (N, 3) array of numbers, got {v.dtype} {v.shape}")
+    if f.ndim != 2 or f.shape[1] != 3 or not (np.issubdtype(f.dtype, np.integer) or f.size == 0):
+        raise SceneError(f"mesh {label}: faces must be an (M, 3) array of integers, got {f.dtype} {f.shape}")
     if len(f) == 0 or len(v) == 0:
-        raise SceneError(f"mesh {p.name} is empty (no faces)")
-    if f.ndim != 2 or f.shape[1] != 3 or f.min() < 0 or f.max() >= len(v):
-        raise SceneError(f"mesh {p.name} has invalid face indices")
-    bad = ~np.isfinite(v[f]).all(axis=(1, 2))
-    if bad.any():
-        raise SceneError(f"mesh {p.name}: triangle {int(np.argmax(bad))} has a non-finite vertex")
-    return place_mesh(v, f, name=p.stem)
+        raise SceneError(f"mesh {label} is empty (no faces)")
+    if f.min() < 0 or f.max() >= len(v):
+        bad = int(np.argmax(((f < 0) | (f >= len(v))).any(axis=1)))
+        raise SceneError(f"mesh {label}: triangle {bad} indexes a vertex outside 0..{len(v) - 1}: {f[bad].tolist()}")
+    v = v.astype(np.float64)
+    bad_tri = ~np.isfinite(v[f]).all(axis=(1, 2))
+    if bad_tri.any():
+        raise SceneError(f"mesh {label}: triangle {int(np.argmax(bad_tri))} has a non-finite vertex")
+    return v, f.astype(np.int64)
 
 
-def place_mesh(v: npt.NDArray[np.float64], f: npt.NDArray[np.int64], name: str = "mesh") -> Scene:
+def place_mesh(v: npt.ArrayLike, f: npt.ArrayLike, name: str = "mesh") -> Scene:
     """Scales and centres a mesh into the box region and cuts it into objects for the sphere cull."""
+    return _place(*_checked_mesh(v, f, name), name=name)
+
+
+def _place(v: npt.NDArray[np.float64], f: npt.NDArray[np.int64], name: str) -> Scene:
     import trimesh  # only mesh scenes need it
 
     lo, hi = v.min(axis=0), v.max(axis=0)
-    span = float((hi - lo).max())
     region = REGION_MAX - REGION_MIN
-    scale = float(region.min()) / span if span > 0 else 1.0
     centre = 0.5 * (REGION_MIN + REGION_MAX)
-    placed = (v - 0.5 * (lo + hi)) * scale + centre
+    with np.errstate(over="ignore", invalid="ignore"):  # near float64's limit: refused just below
+        span = float((hi - lo).max())
+        scale = float(region.min()) / span if span > 0 else 1.0
+        placed = (v - 0.5 * (lo + hi)) * scale + centre
+    if not np.isfinite(placed.astype(np.float32)).all():
+        raise SceneError(f"mesh {name}: coordinates up to {np.abs(v).max():g} are too large to scale into the room")
     order = _morton_order(placed[f].mean(axis=1))
     f = f[order]
     m = len(f)

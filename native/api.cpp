@@ -47,6 +47,20 @@ int guarded(F&& body) {
 void need(const void* p, const char* what) {
     if (p == nullptr) hvk::fail(HVK_ERROR_INVALID_ARGUMENT, std::string(what) + " is null");
 }
+
+// Per-triangle attributes reach the shading of every pass: a NaN there would leave the frame.
+void need_finite_rows(const float* rows, uint32_t count, const char* what) {
+    if (rows == nullptr) return;  // Renderer::set_scene names a null array
+    for (size_t i = 0; i < size_t(count) * 3; ++i)
+        if (!std::isfinite(rows[i]))
+            hvk::fail(HVK_ERROR_INVALID_ARGUMENT, "triangle " + std::to_string(i / 3) + " has a non-finite " + what);
+}
+
+void need_shading_terms(const hvk_config& c) {
+    for (const float v : {c.ambient, c.diffuse, c.specular, c.shininess})
+        if (!(v >= 0.0f && std::isfinite(v)))
+            hvk::fail(HVK_ERROR_INVALID_ARGUMENT, "ambient, diffuse, specular and shininess must be finite and >= 0");
+}
 }  // namespace
 
 extern "C" {
@@ -97,6 +111,8 @@ int hvk_set_scene(hvk_context* ctx, const float* positions, const float* normals
                   uint32_t enclosure_triangles, double* upload_ms) {
     return guarded([&] {
         need(ctx, "context");
+        need_finite_rows(normals, triangle_count, "normal");
+        need_finite_rows(albedo, triangle_count, "albedo");
         const double ms = ctx->renderer.set_scene(positions, normals, albedo, triangle_count, spheres, ranges,
                                                   object_count, enclosure_triangles);
         if (upload_ms != nullptr) *upload_ms = ms;
@@ -132,6 +148,7 @@ int hvk_configure(hvk_context* ctx, const hvk_config* cfg, double* pipeline_ms) 
     return guarded([&] {
         need(ctx, "context");
         need(cfg, "config");
+        need_shading_terms(*cfg);
         const double ms = ctx->renderer.configure(*cfg);
         if (pipeline_ms != nullptr) *pipeline_ms = ms;
     });
