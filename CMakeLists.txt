@@ -40,8 +40,17 @@ target_compile_options(hybridvk PRIVATE -Wall -Wextra -Wpedantic -Wno-missing-fi
 set_target_properties(hybridvk PROPERTIES CXX_VISIBILITY_PRESET hidden)
 target_compile_definitions(hybridvk PRIVATE HVK_BUILD)
 if(HVK_SANITIZE)
-  target_compile_options(hybridvk PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer)
-  target_link_options(hybridvk PRIVATE -fsanitize=address,undefined)
+  # UBSan halts on the first error (no recovery); `make sanitize` builds this into build-asan and
+  # runs the create/render/destroy driver below and a selection of the Python tests.
+  set(HVK_SANITIZE_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  target_compile_options(hybridvk PRIVATE ${HVK_SANITIZE_FLAGS})
+  target_link_options(hybridvk PRIVATE ${HVK_SANITIZE_FLAGS})
+  add_executable(hvk_cycles tests/native/cycles.cpp)
+  target_include_directories(hvk_cycles PRIVATE native/include)
+  target_compile_options(hvk_cycles PRIVATE -Wall -Wextra -Wpedantic ${HVK_SANITIZE_FLAGS})
+  target_link_options(hvk_cycles PRIVATE ${HVK_SANITIZE_FLAGS})
+  target_link_libraries(hvk_cycles PRIVATE hybridvk)
+  add_library(hvk_keep_loaded SHARED tests/native/keep_loaded.cpp)
 endif()
 
 if(SKBUILD)

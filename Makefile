@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 SOURCES := $(shell find native glsl hybrid_vk -type f -not -path '*/__pycache__/*') CMakeLists.txt pyproject.toml
 
-.PHONY: setup bench bench-thesis test lint format clean
+.PHONY: setup bench bench-thesis test sanitize lint format clean
 
 setup: $(STAMP)
 
@@ -32,16 +32,25 @@ bench-thesis: setup
 test: setup
 	$(VENV)/bin/pytest -q
 
+# The native library under AddressSanitizer, LeakSanitizer and UBSan (build-asan/): 100 create ->
+# render -> destroy cycles of tests/native/cycles.cpp, then these Python tests with it preloaded.
+SANITIZE_TESTS := tests/test_fuzz.py tests/test_interrupt.py tests/test_correctness.py::test_outputs_finite_and_in_range \
+	tests/test_correctness.py::test_accel_modes_identical tests/test_bvh.py::test_invariants_degenerate \
+	tests/test_bvh.py::test_degenerate_scenes_trace_like_brute_force
+
+sanitize: setup
+	PY=$(PY) ./scripts/sanitize.sh $(SANITIZE_TESTS)
+
 lint: setup
 	$(VENV)/bin/ruff check hybrid_vk tests scripts
 	$(VENV)/bin/ruff format --check hybrid_vk tests scripts
 	$(VENV)/bin/mypy
-	clang-format --dry-run -Werror native/*.cpp native/*.hpp native/include/*.h
+	clang-format --dry-run -Werror native/*.cpp native/*.hpp native/include/*.h tests/native/*.cpp
 
 format: setup
 	$(VENV)/bin/ruff format hybrid_vk tests scripts
 	$(VENV)/bin/ruff check --fix hybrid_vk tests scripts
-	clang-format -i native/*.cpp native/*.hpp native/include/*.h
+	clang-format -i native/*.cpp native/*.hpp native/include/*.h tests/native/*.cpp
 
 clean:
-	rm -rf build $(VENV)
+	rm -rf build build-asan $(VENV)
