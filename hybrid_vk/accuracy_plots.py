@@ -3,6 +3,7 @@ convergence slopes, and an image strip at equal time. Each is written atomically
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
@@ -27,6 +28,10 @@ def _pyplot() -> ModuleType:
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def _wrapped(title: str, width: int = 95) -> str:
+    return "\n".join(textwrap.wrap(title, width))
 
 
 def _save(fig: Figure, path: Path) -> None:
@@ -68,7 +73,7 @@ def plot_error_vs_time(rows: Sequence[AccuracyRow], path: Path, title: str) -> N
     ax.set_ylabel("RMSE of the shadow factor vs converged reference")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
-    ax.set_title(title, fontsize=9)
+    ax.set_title(_wrapped(title), fontsize=8)
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)
@@ -92,7 +97,7 @@ def plot_error_vs_spp(rows: Sequence[AccuracyRow], path: Path, title: str) -> No
     ax.set_ylabel("RMSE over penumbra pixels (0 < reference < 1)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
-    ax.set_title(title, fontsize=9)
+    ax.set_title(_wrapped(title), fontsize=8)
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)
@@ -131,7 +136,7 @@ def plot_strip(
     for ax in axes.flat:
         ax.set_xticks([])
         ax.set_yticks([])
-    fig.suptitle(f"{title}; equal time: budget {budget:.0f} ms", fontsize=9)
+    fig.suptitle(_wrapped(f"{title}; equal time: budget {budget:.0f} ms", 160), fontsize=9)
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)

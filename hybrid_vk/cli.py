@@ -188,7 +188,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--origin", choices=list(ORIGINS), default="ulp",
                    help="shadow-ray origin: ulp (default; ulps of the position, Waechter-Binder) or fixed "
                    "(1e-4 of the scene size along the normal, the thesis's rule)")  # fmt: skip
-    p.add_argument("--skips", type=skips, default=None, help="work skips: 'auto' (bvh: enclosure,horizon; none and "
+    p.add_argument("--skips", type=skips, default=None, help="work skips: 'auto' (bvh: enclosure; none and "
                    "spheres: none, as the thesis), 'none', or a list of enclosure,horizon")  # fmt: skip
 
 

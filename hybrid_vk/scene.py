@@ -309,7 +309,10 @@ def _place(v: npt.NDArray[np.float64], f: npt.NDArray[np.int64], name: str) -> S
 
 
 # Skips on by default per mode: none and spheres are the thesis's baselines and run as it did.
-DEFAULT_SKIPS: dict[str, tuple[str, ...]] = {"none": (), "spheres": (), "bvh": ("enclosure", "horizon")}
+# bvh skips the enclosure (0.33x, 0.72x, 0.92x the shadow pass at steps 1, 5, 10) but not the horizon
+# pixels: exact, yet 1.01-1.04x slower on lavapipe since rays behind the receiver are answered
+# without tracing anyway, and a SIMD group waits for its slowest lane (results/skips.csv).
+DEFAULT_SKIPS: dict[str, tuple[str, ...]] = {"none": (), "spheres": (), "bvh": ("enclosure",)}
 
 
 def default_skips(accel: str) -> tuple[str, ...]:

@@ -6,6 +6,8 @@ results/ and prints each variant's median shadow-pass time against the first val
         --out results/bvh-node-fetch.csv
     .venv/bin/python scripts/ab_shadow_pass.py --field shadow_group --values 8x8,16x4,32x2,64x1 \\
         --out results/shadow-group.csv
+    .venv/bin/python scripts/ab_shadow_pass.py --field skips --values none,enclosure,horizon,enclosure+horizon \\
+        --steps 1,5,10 --out results/skips.csv
 """
 
 from __future__ import annotations
@@ -27,7 +29,10 @@ COLUMNS = ["device", "driver", "width", "height", "step", "triangles", "accel", 
 
 
 def parse_value(field: str, text: str) -> object:
-    """A field's value as FrameConfig holds it: WxH pairs become tuples."""
+    """A field's value as FrameConfig holds it: WxH pairs become tuples; skips are written
+    enclosure+horizon (or none)."""
+    if field == "skips":
+        return tuple(s for s in text.split("+") if s and s != "none")
     default = getattr(FrameConfig, field, None) if field in FrameConfig.__dataclass_fields__ else None
     if isinstance(default, tuple) or ("x" in text and text.replace("x", "").isdigit()):
         return tuple(int(v) for v in text.split("x"))

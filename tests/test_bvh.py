@@ -266,12 +266,12 @@ def test_enclosure_skip_refused_when_geometry_touches_a_wall(renderer: Renderer)
 
 def test_horizon_skip_is_exact_for_open_meshes_too(renderer: Renderer) -> None:
     """A light point behind the receiver counts as blocked in every pass, so the skip is exact
-    (and on by default) for an open mesh as for a closed one: here a single two-sided quad."""
+    for an open mesh as for a closed one (the defaults do not depend on it): here a single quad."""
     quad = np.array([[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [-1.0, 0.0, 1.0]])
     tilt = np.array([[1.0, 0.0, 0.0], [0.0, 0.6, 0.8], [0.0, -0.8, 0.6]])  # faces the camera, its back to the light
     open_scene = place_mesh(quad @ tilt.T, np.array([[0, 1, 2], [0, 2, 3]]))
     assert not open_scene.closed and thesis_scene(1).closed
-    assert frame_config(open_scene, 8, 8, accel="bvh").skips == ("enclosure", "horizon")
+    assert frame_config(open_scene, 8, 8, accel="bvh").skips == frame_config(thesis_scene(1), 8, 8, accel="bvh").skips
     upload(renderer, open_scene)
     on, _ = _frame(renderer, open_scene, "bvh", skips=("enclosure", "horizon"))
     answered = renderer.count_tests()
