@@ -54,14 +54,19 @@ bool hit_triangle_mt(Ray r, vec3 v0, vec3 v1, vec3 v2, float tmax, out float t) 
 // sign, and is 0 only when the exact value is (barring underflow). Two triangles sharing an edge
 // see the same two sheared corners, so their edge functions have exactly opposite signs and a ray
 // through the edge is inside at least one of them: no leak. `precise`: no other fusing.
-// Measured on lavapipe (interleaved): a plain c.x * b.y - c.y * b.x with the double recompute
-// below on every exact 0 cost 2.9x Moller-Trumbore at step 1; this costs about 1.1x.
+// Measured on lavapipe (interleaved, 640x480): a plain difference with the double recompute on
+// every exact 0 cost 2.9x Moller-Trumbore at step 1; this, with the recompute, 1.33-1.48x
+// (results/robust-cost.csv); without it 1.08-1.15x (robust-cost-nofp64.csv), but then not exact
+// on lavapipe: exact zeros that are not ties gave false hits on 60 % of the pixels of the
+// "huge among tiny" test (its fma is evidently not fused). Hence the recompute wherever
+// shaderFloat64 exists.
 float edge_function(vec2 b, vec2 c) {
     precise float w = c.y * b.x;
     precise float f = fma(c.x, b.y, -w) + fma(-c.y, b.x, w);
 #ifdef HVK_FP64
-    // Exactly 0 is now a true tie or an underflow: the products of two floats are exact in
-    // double, so one rounding of their difference gives the sign (Woop et al., section 3.3).
+    // An exact 0 may be a tie, an underflow or (with an unfused fma) a lost difference: the
+    // products of two floats are exact in double, so one rounding of their difference gives the
+    // sign (Woop et al., section 3.3).
     if (f == 0.0) f = float(double(c.x) * double(b.y) - double(c.y) * double(b.x));
 #endif
     return f;
