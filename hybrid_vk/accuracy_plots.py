@@ -16,6 +16,7 @@ from .accuracy import AccuracyRow, SweepImages, convergence_slopes, pareto_front
 from .scene import atomic_write
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
 F64 = npt.NDArray[np.float64]
@@ -36,6 +37,18 @@ def _wrapped(title: str, width: int = 95) -> str:
 
 def _save(fig: Figure, path: Path) -> None:
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+
+
+def _finish_loglog(plt: ModuleType, fig: Figure, ax: Axes, path: Path, title: str, *, xlabel: str, ylabel: str) -> None:
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(_wrapped(title), fontsize=8)
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
 
 
 def _series(rows: Sequence[AccuracyRow]) -> dict[tuple[str, int], list[AccuracyRow]]:
@@ -68,15 +81,8 @@ def plot_error_vs_time(rows: Sequence[AccuracyRow], path: Path, title: str) -> N
             alpha=0.6, label="Pareto front")  # fmt: skip
     ax.scatter([r.shadow_ms for r in front], [r.rmse for r in front], s=40, facecolors="none", edgecolors="black")
     ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("shadow pass time (ms, median)")
-    ax.set_ylabel("RMSE of the shadow factor vs converged reference")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    ax.set_title(_wrapped(title), fontsize=8)
-    fig.tight_layout()
-    _save(fig, path)
-    plt.close(fig)
+    _finish_loglog(plt, fig, ax, path, title, xlabel="shadow pass time (ms, median)",
+                   ylabel="RMSE of the shadow factor vs converged reference")  # fmt: skip
 
 
 def plot_error_vs_spp(rows: Sequence[AccuracyRow], path: Path, title: str) -> None:
@@ -92,15 +98,8 @@ def plot_error_vs_spp(rows: Sequence[AccuracyRow], path: Path, title: str) -> No
         anchor = max(r.rmse_penumbra for r in rows if r.spp == spp[0])
         ax.plot(spp, anchor * (spp / spp[0]) ** -0.5, ":", color="grey", label="slope -0.5")
     ax.set_xscale("log", base=2)
-    ax.set_yscale("log")
-    ax.set_xlabel("shadow rays per pixel")
-    ax.set_ylabel("RMSE over penumbra pixels (0 < reference < 1)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    ax.set_title(_wrapped(title), fontsize=8)
-    fig.tight_layout()
-    _save(fig, path)
-    plt.close(fig)
+    _finish_loglog(plt, fig, ax, path, title, xlabel="shadow rays per pixel",
+                   ylabel="RMSE over penumbra pixels (0 < reference < 1)")  # fmt: skip
 
 
 def equal_time_picks(rows: Sequence[AccuracyRow], budget: float) -> list[AccuracyRow]:
