@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import subprocess
-import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 import pytest
+from test_cli import hybridvk
 
 from hybrid_vk import metrics
 from hybrid_vk.converged import converged_reference
@@ -24,7 +23,6 @@ from hybrid_vk.scene import Scene, frame_config, thesis_scene, upload
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
 WIDTH, HEIGHT = 96, 72
-ROOT = Path(__file__).resolve().parent.parent
 
 
 @dataclass(frozen=True)
@@ -117,16 +115,7 @@ def test_biased_samplers_fail_the_unbiasedness_test(renderer: Renderer, setup: S
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, PYTHONPATH=str(ROOT), HYBRIDVK_CACHE=str(cwd / "cache"))
-    return subprocess.run(
-        [sys.executable, "-m", "hybrid_vk.cli", *args],
-        check=False,
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        env=env,
-        timeout=600,
-    )
+    return hybridvk(list(args), cwd, extra_env={"HYBRIDVK_CACHE": str(cwd / "cache")})
 
 
 def test_accuracy_verb_writes_csv_plots_and_tables(tmp_path: Path) -> None:
