@@ -26,11 +26,24 @@ layout(constant_id = 12) const uint ADAPTIVE = 0u;
 layout(set = 0, binding = 1, rgba32f) uniform readonly image2D g_position;
 layout(set = 0, binding = 2, rgba32f) uniform readonly image2D g_normal;
 layout(set = 0, binding = 5, r32f) uniform writeonly image2D shadow_factor;
+// SAMPLE_LANES: each invocation casts one of its pixel's SPP rays, the pixel's samples in
+// neighbouring lanes (the host widens the workgroup's x by SPP), and lane 0 of each pixel sums
+// them through shared memory. Off: one invocation casts all SPP rays of its pixel. Measured on
+// lavapipe (results/sample-lanes.csv, 640x480, spp 3, bvh, interleaved): 1.37x, 1.09x and 0.93x
+// the per-pixel loop at steps 1, 5 and 10, so it stays off by default.
+layout(constant_id = 13) const bool SAMPLE_LANES = false;
+shared uint lane_blocked[SAMPLE_LANES ? 1024 : 1];
+shared uint lane_tests[SAMPLE_LANES ? 1024 : 1];
+
 void main() {
-    uvec2 px = gl_GlobalInvocationID.xy;
-    if (px.x >= frame.dims.x || px.y >= frame.dims.y) return;
-    ivec2 ip = ivec2(px);
-    vec4 pos = imageLoad(g_position, ip);
+    const uint lanes = SAMPLE_LANES ? SPP : 1u;
+    uint lane = SAMPLE_LANES ? gl_LocalInvocationID.x % SPP : 0u;
+    uvec2 px = uvec2(gl_WorkGroupID.x * (gl_WorkGroupSize.x / lanes) + gl_LocalInvocationID.x / lanes,
+                     gl_GlobalInvocationID.y);
+    bool inside = px.x < frame.dims.x && px.y < frame.dims.y;
+    if (!SAMPLE_LANES && !inside) return;  // with lanes, every invocation must reach the barrier
+    ivec2 ip = ivec2(min(px, frame.dims.xy - 1u));
+    vec4 pos = inside ? imageLoad(g_position, ip) : vec4(0.0);
     uint tests = 0u;
     float blocked = 0.0;
     bool horizon = false;  // answered by the horizon skip, without rays
@@ -41,12 +54,13 @@ void main() {
     } else if (SKIP_HORIZON && dot(n, frame.light.xyz - pos.xyz) <= -frame.light.w) {
         // The whole light ball lies behind the surface's tangent plane: every sample does (rule
         // below), so the factor is 1 with no rays.
-        blocked = 1.0;
+        blocked = float(SPP / lanes);
         horizon = true;
     } else {
         vec3 o = shadow_origin(pos.xyz, n);
         uint s;
-        for (s = 0u; s < SPP; ++s) {
+        uint end = lane + SPP / lanes;
+        for (s = lane; s < end; ++s) {
             if (ADAPTIVE > 0u && s == ADAPTIVE && (blocked == 0.0 || blocked == float(ADAPTIVE))) {
                 stopped = true;  // the first round agrees: no more rays (this can miss thin penumbrae)
                 break;
@@ -66,9 +80,23 @@ void main() {
             // HVK_SKIP_ENCLOSURE: frame.counts.y is 0 unless the host proved the skip exact.
             if (trace(o, d, true, true, tmax, hit, tests)) blocked += 1.0;
         }
-        if (COUNT_TESTS && s < SPP && !stopped) g_truncated = true;
-        blocked /= float(stopped ? ADAPTIVE : SPP);
+        if (COUNT_TESTS && s < end && !stopped) g_truncated = true;
     }
+    if (SAMPLE_LANES) {
+        uint i = gl_LocalInvocationIndex;
+        lane_blocked[i] = uint(blocked) | (g_truncated ? 0x80000000u : 0u);
+        lane_tests[i] = tests;
+        barrier();
+        if (lane != 0u || !inside) return;
+        blocked = 0.0;
+        tests = 0u;
+        for (uint k = i; k < i + SPP; ++k) {
+            blocked += float(lane_blocked[k] & 0x7fffffffu);
+            g_truncated = g_truncated || (lane_blocked[k] & 0x80000000u) != 0u;
+            tests += lane_tests[k];
+        }
+    }
+    blocked /= float(stopped ? ADAPTIVE : SPP);
     imageStore(shadow_factor, ip, vec4(blocked));
     // Counting variant: bit 31 flags a pixel whose loops were cut short (see trace.glsl), bit 30
     // one the horizon skip answered without rays, bit 29 one adaptive sampling stopped after

@@ -80,6 +80,7 @@ class _Config(ctypes.Structure):
         ("intersect", ctypes.c_uint32),
         ("origin", ctypes.c_uint32),
         ("adaptive", ctypes.c_uint32),
+        ("sample_lanes", ctypes.c_uint32),
         ("eye", ctypes.c_float * 3),
         ("target", ctypes.c_float * 3),
         ("up", ctypes.c_float * 3),
@@ -184,6 +185,7 @@ class FrameConfig:
     intersect: str = "watertight"  # see INTERSECTS
     origin: str = "ulp"  # see ORIGINS
     adaptive: int = 0  # 0: off; else rays cast first, more only where they disagree (must be < spp)
+    sample_lanes: bool = False  # a pixel's rays in neighbouring lanes: 1.37x/1.09x/0.93x at steps 1/5/10 (off)
     ambient: float = 0.15
     diffuse: float = 0.75
     specular: float = 0.25
@@ -494,6 +496,7 @@ class Renderer:
         if not 0 <= cfg.adaptive <= 0xFFFFFFFF:
             raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"adaptive must be >= 0, got {cfg.adaptive}")
         c.adaptive = cfg.adaptive
+        c.sample_lanes = 1 if cfg.sample_lanes else 0
         c.accel, c.primary = ACCEL_MODES[cfg.accel], PRIMARY_MODES[cfg.primary]
         c.eye[:], c.target[:], c.up[:] = cfg.eye, cfg.target, cfg.up
         c.fov_y_deg, c.z_near, c.z_far = cfg.fov_y_deg, cfg.z_near, cfg.z_far

@@ -570,7 +570,9 @@ def _render_in_subprocess(tmp: Path, threads: int, sizes: Sizes) -> F32:
            "PYTHONPATH": os.pathsep.join(filter(None, [package_root, os.environ.get("PYTHONPATH")]))}  # fmt: skip
     command = [sys.executable, "-m", "hybrid_vk.cli", "render", "--res", f"{w}x{h}", "--step", "3", "--accel", "bvh",
                "--seed", "5", "--intersect", "watertight", "--origin", "ulp", "--shadow-out", str(out)]  # fmt: skip
-    p = subprocess.run(command, env=env, capture_output=True, text=True, check=False, timeout=300)
+    # cwd: the scratch folder, so `-m` finds this package where it was imported from, never a
+    # source tree that happens to be the working directory.
+    p = subprocess.run(command, cwd=tmp, env=env, capture_output=True, text=True, check=False, timeout=300)
     if p.returncode != 0:
         raise RuntimeError(f"render with LP_NUM_THREADS={threads} failed: {p.stderr.strip().splitlines()[-1:]}")
     image: F32 = np.load(out)

@@ -25,12 +25,14 @@ constexpr uint32_t groups(uint32_t pixels, uint32_t local_size = kLocalSize) {
 
 // The shadow pass's workgroup shape (hvk_config.shadow_group_*; 0 x 0 = 8 x 8).
 uint32_t shadow_group_x(const hvk_config& c) { return c.shadow_group_x == 0 ? kLocalSize : c.shadow_group_x; }
+// Invocations along x of one shadow workgroup: with sample lanes, spp per pixel.
+uint32_t shadow_lanes_x(const hvk_config& c) { return shadow_group_x(c) * (c.sample_lanes ? c.spp : 1u); }
 uint32_t shadow_group_y(const hvk_config& c) { return c.shadow_group_y == 0 ? kLocalSize : c.shadow_group_y; }
 
 // Specialization constant ids, as declared in shadow.comp / primary.comp.
 constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2, kSpecSkipHorizon = 3, kSpecNodeFetch = 5,
                    kSpecGroupX = 6, kSpecGroupY = 7, kSpecSampler = 8, kSpecIntersect = 9, kSpecOrigin = 10,
-                   kSpecStrataX = 11, kSpecAdaptive = 12;
+                   kSpecStrataX = 11, kSpecAdaptive = 12, kSpecSampleLanes = 13;
 
 // Stratified sampling's grid: the most square STRATA_X x (spp / STRATA_X) that tiles spp exactly.
 uint32_t strata_x(uint32_t spp) {
@@ -63,8 +65,14 @@ void check_config(const hvk_config& c, const hvk_device_info& info) {
     if (c.intersect > HVK_INTERSECT_WATERTIGHT) bad("unknown intersect " + std::to_string(c.intersect));
     if (c.origin > HVK_ORIGIN_ULP) bad("unknown origin " + std::to_string(c.origin));
     if (c.bvh_node_fetch > HVK_FETCH_TEXEL) bad("unknown bvh_node_fetch " + std::to_string(c.bvh_node_fetch));
+    if (c.sample_lanes > 1) bad("sample_lanes must be 0 or 1");
+    if (c.sample_lanes && c.adaptive) bad("sample lanes and adaptive sampling do not combine");
+    constexpr uint64_t kLaneSlots = 1024;  // shadow.comp's shared arrays
+    if (c.sample_lanes && uint64_t(shadow_lanes_x(c)) * shadow_group_y(c) > kLaneSlots)
+        bad("sample lanes: workgroup of " + std::to_string(uint64_t(shadow_lanes_x(c)) * shadow_group_y(c)) +
+            " invocations (pixels x spp) exceeds 1024; lower spp or the workgroup shape");
     if ((c.shadow_group_x == 0) != (c.shadow_group_y == 0) ||
-        uint64_t(shadow_group_x(c)) * shadow_group_y(c) > info.max_compute_work_group_invocations)
+        uint64_t(shadow_lanes_x(c)) * shadow_group_y(c) > info.max_compute_work_group_invocations)
         bad("shadow workgroup " + std::to_string(c.shadow_group_x) + "x" + std::to_string(c.shadow_group_y) +
             " must be 0x0 or fit maxComputeWorkGroupInvocations " +
             std::to_string(info.max_compute_work_group_invocations));
@@ -282,13 +290,14 @@ std::vector<Specialization> shadow_constants(const FrameResources& f, bool count
             {kSpecCountTests, count_tests ? 1u : 0u},
             {kSpecSkipHorizon, (f.cfg.skips & HVK_SKIP_HORIZON) ? 1u : 0u},
             {kSpecNodeFetch, f.cfg.bvh_node_fetch},
-            {kSpecGroupX, shadow_group_x(f.cfg)},
+            {kSpecGroupX, shadow_lanes_x(f.cfg)},
             {kSpecGroupY, shadow_group_y(f.cfg)},
             {kSpecSampler, f.cfg.sampler},
             {kSpecIntersect, f.cfg.intersect},
             {kSpecOrigin, f.cfg.origin},
             {kSpecStrataX, strata_x(f.cfg.spp)},
-            {kSpecAdaptive, f.cfg.adaptive}};
+            {kSpecAdaptive, f.cfg.adaptive},
+            {kSpecSampleLanes, f.cfg.sample_lanes}};
 }
 }  // namespace
 

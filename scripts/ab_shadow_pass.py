@@ -33,6 +33,8 @@ def parse_value(field: str, text: str) -> object:
     enclosure+horizon (or none)."""
     if field == "skips":
         return tuple(s for s in text.split("+") if s and s != "none")
+    if field == "sample_lanes":
+        return text == "true"
     default = getattr(FrameConfig, field, None) if field in FrameConfig.__dataclass_fields__ else None
     if isinstance(default, tuple) or ("x" in text and text.replace("x", "").isdigit()):
         return tuple(int(v) for v in text.split("x"))

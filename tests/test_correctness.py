@@ -496,3 +496,23 @@ def test_strata_are_a_permutation_with_spread_prefixes(spp: int) -> None:
     if spp & (spp - 1) == 0 and spp >= 4:
         first = set(zip((sx[:4] * 2 // nx).tolist(), (sy[:4] * 2 // ny).tolist(), strict=True))
         assert first == {(0, 0), (0, 1), (1, 0), (1, 1)}, "the first 4 samples must cover the four quadrants"
+
+
+@pytest.mark.parametrize("accel", ["none", "spheres", "bvh"])
+@pytest.mark.parametrize(("sampler", "spp"), [("cone", 3), ("sobol", 16), ("volume", 5)])
+def test_sample_lanes_change_nothing_but_the_layout(
+    renderer: Renderer, step_scenes: dict[int, Scene], accel: str, sampler: str, spp: int
+) -> None:
+    """A pixel's rays in neighbouring lanes, summed through shared memory: the same image, the same
+    triangle tests and rays, pixel for pixel (64x48 is not a multiple of the workgroup in x)."""
+    scene = step_scenes[3]
+    upload(renderer, scene)
+    cfg = replace(_config(scene, accel, width=61, height=47, spp=spp, sampler=sampler), skips=("enclosure", "horizon"))
+    results = []
+    for lanes in (False, True):
+        renderer.configure(replace(cfg, sample_lanes=lanes))
+        renderer.render(1)
+        results.append((renderer.read_shadow(), renderer.count_tests()))
+    assert np.array_equal(results[0][0], results[1][0])
+    assert results[0][1] == results[1][1]
+    assert ((results[0][0] > 0) & (results[0][0] < 1)).any()

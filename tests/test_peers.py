@@ -14,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
+import hybrid_vk
 from hybrid_vk import peers
 from hybrid_vk.native import FrameConfig, Renderer
 from hybrid_vk.reference import (
@@ -128,8 +129,10 @@ def test_peer_answers_as_the_reference(renderer: Renderer, name: str) -> None:
 
 
 def _script(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
-    root = str(Path(__file__).resolve().parents[1])
-    pythonpath = os.pathsep.join(p for p in (os.environ.get("PYTHONPATH", ""), root) if p)
+    # The package as this test imported it (installed, or a source tree on PYTHONPATH), not
+    # whatever tree holds the script.
+    root = str(Path(hybrid_vk.__file__).resolve().parents[1])
+    pythonpath = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH", "")) if p)
     env = dict(os.environ, HYBRIDVK_VALIDATION="2", MESA_SHADER_CACHE_DISABLE="true", PYTHONPATH=pythonpath)
     return subprocess.run([sys.executable, str(SCRIPT), *args], cwd=cwd, env=env, capture_output=True, text=True,
                           check=False, timeout=300)  # fmt: skip

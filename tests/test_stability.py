@@ -55,7 +55,9 @@ def test_watertight_without_fp64_does_not_leak(tmp_path: Path) -> None:
         "    print(*st.count_leaks(r, 128, intersect='watertight', accel='bvh'), r.validation_messages()[0])\n"
     )
     env = dict(os.environ, HYBRIDVK_DISABLE_FP64="1")
-    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False, timeout=300)
+    p = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, check=False, timeout=300
+    )
     assert p.returncode == 0, p.stderr
     assert p.stdout.split() == ["0", "16384", "0"]
 
