@@ -6,6 +6,7 @@ layout(local_size_x = 8, local_size_y = 8) in;
 layout(constant_id = 1) const uint ACCEL = 0u;
 layout(constant_id = 5) const uint NODE_FETCH = 0u;  // HVK_FETCH_*
 layout(constant_id = 9) const uint INTERSECT = 0u;  // HVK_INTERSECT_*, see intersect.glsl
+layout(constant_id = 14) const uint TRI_FETCH = 0u;  // HVK_FETCH_*, see intersect.glsl
 const bool COUNT_TESTS = false;
 #include "bindings.glsl"
 #include "intersect.glsl"

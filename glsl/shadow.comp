@@ -17,6 +17,7 @@ layout(constant_id = 10) const uint ORIGIN = 0u;  // HVK_ORIGIN_*, see origin.gl
 layout(constant_id = 11) const uint STRATA_X = 1u;  // SAMPLER_STRATIFIED: strata columns, divides SPP
 // Adaptive sampling: cast ADAPTIVE rays first and stop there when they all agree (0: off).
 layout(constant_id = 12) const uint ADAPTIVE = 0u;
+layout(constant_id = 14) const uint TRI_FETCH = 0u;  // HVK_FETCH_*: triangles from storage or texel buffer
 #include "bindings.glsl"
 #include "rng.glsl"
 #include "samplers.glsl"

@@ -81,6 +81,7 @@ class _Config(ctypes.Structure):
         ("origin", ctypes.c_uint32),
         ("adaptive", ctypes.c_uint32),
         ("sample_lanes", ctypes.c_uint32),
+        ("triangle_fetch", ctypes.c_uint32),
         ("eye", ctypes.c_float * 3),
         ("target", ctypes.c_float * 3),
         ("up", ctypes.c_float * 3),
@@ -186,6 +187,7 @@ class FrameConfig:
     origin: str = "ulp"  # see ORIGINS
     adaptive: int = 0  # 0: off; else rays cast first, more only where they disagree (must be < spp)
     sample_lanes: bool = False  # a pixel's rays in neighbouring lanes: 1.37x/1.09x/0.93x at steps 1/5/10 (off)
+    triangle_fetch: str = "storage"  # see NODE_FETCH; texel measured 1.07-1.12x slower (results/triangle-fetch.csv)
     ambient: float = 0.15
     diffuse: float = 0.75
     specular: float = 0.25
@@ -497,6 +499,9 @@ class Renderer:
             raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"adaptive must be >= 0, got {cfg.adaptive}")
         c.adaptive = cfg.adaptive
         c.sample_lanes = 1 if cfg.sample_lanes else 0
+        if cfg.triangle_fetch not in NODE_FETCH:
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown triangle_fetch {cfg.triangle_fetch!r}")
+        c.triangle_fetch = NODE_FETCH[cfg.triangle_fetch]
         c.accel, c.primary = ACCEL_MODES[cfg.accel], PRIMARY_MODES[cfg.primary]
         c.eye[:], c.target[:], c.up[:] = cfg.eye, cfg.target, cfg.up
         c.fov_y_deg, c.z_near, c.z_far = cfg.fov_y_deg, cfg.z_near, cfg.z_far

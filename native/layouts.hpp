@@ -22,7 +22,8 @@ enum Binding : uint32_t {
     kBvhNodes = 11,   // storage: BvhNode per interior node (--accel bvh)
     kBvhIds = 12,     // storage: uint per triangle, BVH order -> scene order (primary shading)
     kBvhTexels = 13,  // uniform texel buffer: the same BvhNodes, RGBA32F, 4 texels per node
-    kBindingCount = 14
+    kTriTexels = 14,  // uniform texel buffer: the triangles of kTriangles, RGBA32F, 3 texels each
+    kBindingCount = 15
 };
 
 struct alignas(16) Vec4 {
@@ -53,9 +54,12 @@ static_assert(offsetof(FrameParams, eye) == 64 && offsetof(FrameParams, dims) ==
 // watertight test needs each shared corner to be one float in every triangle around it, which
 // v0 + (v1 - v0) is not; Moller-Trumbore forms its edges per test with the same float32
 // subtractions the host made when this record held v0, e1, e2, so its answers are unchanged.
-// Cost of those 6 subtractions per test, measured interleaved against the old layout's build
-// (scripts/measure_robust_cost.py --baseline-tree, bvh, 320x240): 0.91x, 0.99x, 0.98x the shadow
-// pass at steps 1, 5, 8, i.e. within this shared machine's noise.
+// Cost against the old layout's build, measured interleaved on an idle machine
+// (scripts/measure_robust_cost.py --baseline-tree, bvh, 640x480, results/robust-cost.csv):
+// 1.14x, 1.05x, 1.02x, 0.99x at steps 1, 5, 8, 10 (that baseline also predates the cone default
+// and the behind-the-receiver rule, so this bounds the layout's cost rather than isolates it).
+// Read from a storage buffer: through the texel view instead (HVK_FETCH_TEXEL) the shadow pass
+// took 1.10x, 1.07x, 1.12x at steps 1, 5, 10 (results/triangle-fetch.csv), unlike the BVH nodes.
 struct ShadowTriangle {
     Vec4 v0, v1, v2;
 };

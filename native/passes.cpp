@@ -32,7 +32,7 @@ uint32_t shadow_group_y(const hvk_config& c) { return c.shadow_group_y == 0 ? kL
 // Specialization constant ids, as declared in shadow.comp / primary.comp.
 constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2, kSpecSkipHorizon = 3, kSpecNodeFetch = 5,
                    kSpecGroupX = 6, kSpecGroupY = 7, kSpecSampler = 8, kSpecIntersect = 9, kSpecOrigin = 10,
-                   kSpecStrataX = 11, kSpecAdaptive = 12, kSpecSampleLanes = 13;
+                   kSpecStrataX = 11, kSpecAdaptive = 12, kSpecSampleLanes = 13, kSpecTriFetch = 14;
 
 // Stratified sampling's grid: the most square STRATA_X x (spp / STRATA_X) that tiles spp exactly.
 uint32_t strata_x(uint32_t spp) {
@@ -65,6 +65,7 @@ void check_config(const hvk_config& c, const hvk_device_info& info) {
     if (c.intersect > HVK_INTERSECT_WATERTIGHT) bad("unknown intersect " + std::to_string(c.intersect));
     if (c.origin > HVK_ORIGIN_ULP) bad("unknown origin " + std::to_string(c.origin));
     if (c.bvh_node_fetch > HVK_FETCH_TEXEL) bad("unknown bvh_node_fetch " + std::to_string(c.bvh_node_fetch));
+    if (c.triangle_fetch > HVK_FETCH_TEXEL) bad("unknown triangle_fetch " + std::to_string(c.triangle_fetch));
     if (c.sample_lanes > 1) bad("sample_lanes must be 0 or 1");
     if (c.sample_lanes && c.adaptive) bad("sample lanes and adaptive sampling do not combine");
     constexpr uint64_t kLaneSlots = 1024;  // shadow.comp's shared arrays
@@ -297,7 +298,8 @@ std::vector<Specialization> shadow_constants(const FrameResources& f, bool count
             {kSpecOrigin, f.cfg.origin},
             {kSpecStrataX, strata_x(f.cfg.spp)},
             {kSpecAdaptive, f.cfg.adaptive},
-            {kSpecSampleLanes, f.cfg.sample_lanes}};
+            {kSpecSampleLanes, f.cfg.sample_lanes},
+            {kSpecTriFetch, f.cfg.triangle_fetch}};
 }
 }  // namespace
 
@@ -372,7 +374,11 @@ double Renderer::set_scene(const float* positions, const float* normals, const f
     auto scene = std::make_unique<SceneBuffers>();
     scene->vertices = make_uploaded_buffer(ctx_, vertices.data(), vertices.size() * sizeof(RasterVertex),
                                            VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
-    scene->triangles = make_uploaded_buffer(ctx_, triangles.data(), triangle_bytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    scene->triangles =
+        make_uploaded_buffer(ctx_, triangles.data(), triangle_bytes,
+                             VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
+    if (uint64_t(triangle_count) * 3 <= ctx_.info().max_texel_buffer_elements)  // else storage fetch only
+        scene->triangle_texels = make_texel_view(ctx_, scene->triangles);
     scene->objects =
         make_uploaded_buffer(ctx_, objects.data(), objects.size() * sizeof(Object), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     scene->tri_shading = make_uploaded_buffer(ctx_, shading.data(), shading.size() * sizeof(TriShading),
@@ -465,8 +471,11 @@ void Renderer::ensure_bvh() {
                              VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
     if (uint64_t(bvh.nodes.size()) * 4 <= ctx_.info().max_texel_buffer_elements)  // else storage fetch only
         buffers->node_texels = make_texel_view(ctx_, buffers->nodes);
-    buffers->triangles = make_uploaded_buffer(ctx_, ordered.data(), ordered.size() * sizeof(ShadowTriangle),
-                                              VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    buffers->triangles =
+        make_uploaded_buffer(ctx_, ordered.data(), ordered.size() * sizeof(ShadowTriangle),
+                             VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
+    if (uint64_t(ordered.size()) * 3 <= ctx_.info().max_texel_buffer_elements)
+        buffers->triangle_texels = make_texel_view(ctx_, buffers->triangles);
     buffers->ids =
         make_uploaded_buffer(ctx_, ids.data(), ids.size() * sizeof(uint32_t), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     buffers->stats = bvh.stats;
@@ -519,6 +528,11 @@ double Renderer::configure(const hvk_config& cfg) {
                                             "; read nodes from a storage buffer instead");
     }
     const bool bvh = cfg.accel == HVK_ACCEL_BVH;
+    if (cfg.triangle_fetch == HVK_FETCH_TEXEL &&
+        (bvh ? scene_->bvh->triangle_texels : scene_->triangle_texels) == VK_NULL_HANDLE)
+        fail(HVK_ERROR_UNSUPPORTED, "the scene's triangles exceed maxTexelBufferElements " +
+                                        std::to_string(ctx_.info().max_texel_buffer_elements) +
+                                        "; read triangles from a storage buffer instead");
     auto f = std::make_unique<FrameResources>();
     f->cfg = cfg;
     f->skip_enclosure = skip_enclosure;
@@ -590,8 +604,10 @@ double Renderer::configure(const hvk_config& cfg) {
             default: return f->final_image;
         }
     };
-    const VkBufferView texel_view =
+    const VkBufferView node_texels =
         bvh && scene_->bvh->node_texels != VK_NULL_HANDLE ? scene_->bvh->node_texels.get() : empty_texel_view_.get();
+    const VkBufferView& tri_view = bvh ? scene_->bvh->triangle_texels : scene_->triangle_texels;
+    const VkBufferView tri_texels = tri_view != VK_NULL_HANDLE ? tri_view : empty_texel_view_.get();
     for (uint32_t b = 0; b < kBindingCount; ++b) {
         writes[b] = {VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
         writes[b].dstSet = f->set;
@@ -599,7 +615,7 @@ double Renderer::configure(const hvk_config& cfg) {
         writes[b].descriptorCount = 1;
         writes[b].descriptorType = binding_type(b);
         if (writes[b].descriptorType == VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER) {
-            writes[b].pTexelBufferView = &texel_view;
+            writes[b].pTexelBufferView = b == kTriTexels ? &tri_texels : &node_texels;
         } else if (writes[b].descriptorType == VK_DESCRIPTOR_TYPE_STORAGE_IMAGE) {
             image_infos[b] = {VK_NULL_HANDLE, image_of(b).view, VK_IMAGE_LAYOUT_GENERAL};
             writes[b].pImageInfo = &image_infos[b];
@@ -640,9 +656,11 @@ double Renderer::configure(const hvk_config& cfg) {
     const auto t0 = std::chrono::steady_clock::now();
     f->gbuffer_pipeline =
         raster ? make_raster_pipeline(ctx_, pipeline_layout_, render_pass_)
-               : make_compute_pipeline(
-                     ctx_, pipeline_layout_, primary_comp_spirv(ctx_.info().shader_float64 != 0),
-                     {{kSpecAccel, cfg.accel}, {kSpecNodeFetch, cfg.bvh_node_fetch}, {kSpecIntersect, cfg.intersect}});
+               : make_compute_pipeline(ctx_, pipeline_layout_, primary_comp_spirv(ctx_.info().shader_float64 != 0),
+                                       {{kSpecAccel, cfg.accel},
+                                        {kSpecNodeFetch, cfg.bvh_node_fetch},
+                                        {kSpecIntersect, cfg.intersect},
+                                        {kSpecTriFetch, cfg.triangle_fetch}});
     f->shadow_pipeline = make_compute_pipeline(
         ctx_, pipeline_layout_, shadow_comp_spirv(ctx_.info().shader_float64 != 0), shadow_constants(*f, false));
     f->composite_pipeline = make_compute_pipeline(ctx_, pipeline_layout_, composite_comp_spirv(), {});

@@ -17,10 +17,11 @@ namespace hvk {
 
 // Scene data on the device. The shadow pass binds `triangles` and `objects` only.
 struct SceneBuffers {
-    Buffer vertices;     // RasterVertex per corner: raster pass input
-    Buffer triangles;    // ShadowTriangle per triangle: positions for every ray test
-    Buffer objects;      // Object per object: bounding spheres and triangle ranges
-    Buffer tri_shading;  // TriShading per triangle: primary-ray shading at the hit
+    Buffer vertices;                   // RasterVertex per corner: raster pass input
+    Buffer triangles;                  // ShadowTriangle per triangle: positions for every ray test
+    UniqueBufferView triangle_texels;  // the same, as RGBA32F texels (HVK_FETCH_TEXEL), if they fit
+    Buffer objects;                    // Object per object: bounding spheres and triangle ranges
+    Buffer tri_shading;                // TriShading per triangle: primary-ray shading at the hit
     uint32_t triangle_count = 0;
     uint32_t object_count = 0;
 
@@ -41,7 +42,7 @@ struct SceneBuffers {
     std::vector<ShadowTriangle> host_triangles;
     struct BvhBuffers {
         Buffer nodes, triangles, ids;
-        UniqueBufferView node_texels;
+        UniqueBufferView node_texels, triangle_texels;
         BvhStats stats;
         bool reused = false;  // taken from the renderer's cache rather than built for this scene
     };

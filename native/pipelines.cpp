@@ -28,7 +28,8 @@ VkDescriptorType binding_type(uint32_t binding) {
         case kTriShading:
         case kBvhNodes:
         case kBvhIds: return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-        case kBvhTexels: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
+        case kBvhTexels:
+        case kTriTexels: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
         default: return VK_DESCRIPTOR_TYPE_STORAGE_IMAGE;
     }
 }

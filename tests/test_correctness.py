@@ -516,3 +516,17 @@ def test_sample_lanes_change_nothing_but_the_layout(
     assert np.array_equal(results[0][0], results[1][0])
     assert results[0][1] == results[1][1]
     assert ((results[0][0] > 0) & (results[0][0] < 1)).any()
+
+
+@pytest.mark.parametrize("accel", ["none", "spheres", "bvh"])
+@pytest.mark.parametrize("primary", PRIMARIES)
+def test_triangle_fetch_changes_nothing_but_where_corners_are_read(
+    renderer: Renderer, step_scenes: dict[int, Scene], accel: str, primary: str
+) -> None:
+    scene = step_scenes[3]
+    upload(renderer, scene)
+    cfg = _config(scene, accel, primary)
+    frames = [_render(renderer, replace(cfg, triangle_fetch=where)) for where in ("storage", "texel")]
+    assert np.array_equal(frames[0].shadow, frames[1].shadow)
+    assert np.array_equal(frames[0].position, frames[1].position)
+    assert ((frames[0].shadow > 0) & (frames[0].shadow < 1)).any()

@@ -41,5 +41,6 @@ layout(set = 0, binding = 7, std430) readonly buffer TriShading { vec4 tri_shadi
 layout(set = 0, binding = 11, std430) readonly buffer BvhNodes { vec4 bvh[]; };  // BvhNode, see bvh.glsl
 layout(set = 0, binding = 12, std430) readonly buffer BvhIds { uint bvh_ids[]; };
 layout(set = 0, binding = 13) uniform samplerBuffer bvh_texels;  // the same nodes, 4 RGBA32F texels each
+layout(set = 0, binding = 14) uniform samplerBuffer tri_texels;  // the same triangles, 3 RGBA32F texels each
 
 #endif

@@ -91,8 +91,11 @@ bool hit_triangle_watertight(Ray r, vec3 v0, vec3 v1, vec3 v2, float tmax, out f
     return t > 0.0 && t < tmax;
 }
 
+// TRI_FETCH (a specialization constant of the pass, HVK_FETCH_*): where triangle corners are read.
+vec3 tri_corner(uint k) { return TRI_FETCH == 1u ? texelFetch(tri_texels, int(k)).xyz : tri[k].xyz; }
+
 bool hit_triangle(Ray r, uint i, float tmax, out float t) {
-    vec3 v0 = tri[3u * i].xyz, v1 = tri[3u * i + 1u].xyz, v2 = tri[3u * i + 2u].xyz;
+    vec3 v0 = tri_corner(3u * i), v1 = tri_corner(3u * i + 1u), v2 = tri_corner(3u * i + 2u);
     if (INTERSECT == INTERSECT_WATERTIGHT) return hit_triangle_watertight(r, v0, v1, v2, tmax, t);
     return hit_triangle_mt(r, v0, v1, v2, tmax, t);
 }

@@ -87,10 +87,11 @@ typedef struct hvk_config {
     uint32_t shadow_group_y;
     uint32_t sampler; /* HVK_SAMPLER_*: where shadow rays end on the light */
     /* Robustness (issue 5): */
-    uint32_t intersect;    /* HVK_INTERSECT_*: ray-triangle test of both ray passes */
-    uint32_t origin;       /* HVK_ORIGIN_*: where shadow rays start */
-    uint32_t adaptive;     /* 0: off; else cast this many rays first and stop when they agree (< spp) */
-    uint32_t sample_lanes; /* 1: a pixel's spp rays in neighbouring lanes, one each (not with adaptive) */
+    uint32_t intersect;      /* HVK_INTERSECT_*: ray-triangle test of both ray passes */
+    uint32_t origin;         /* HVK_ORIGIN_*: where shadow rays start */
+    uint32_t adaptive;       /* 0: off; else cast this many rays first and stop when they agree (< spp) */
+    uint32_t sample_lanes;   /* 1: a pixel's spp rays in neighbouring lanes, one each (not with adaptive) */
+    uint32_t triangle_fetch; /* HVK_FETCH_*: where ray tests read triangle corners from */
     float eye[3], target[3], up[3];
     float fov_y_deg, z_near, z_far;
     float light_center[3], light_radius;
