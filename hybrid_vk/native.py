@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -547,19 +548,17 @@ class Renderer:
 
     def read_gbuffer(self) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
         """(position, normal), each (H, W, 4); position.w is 1 where a surface was hit."""
-        cfg = self.config
-        pos = np.empty((cfg.height, cfg.width, 4), dtype=np.float32)
-        nrm = np.empty((cfg.height, cfg.width, 4), dtype=np.float32)
-        _check(self._lib.hvk_read_gbuffer(self._h, _ptr(pos, ctypes.c_float), _ptr(nrm, ctypes.c_float)))
-        return pos, nrm
+        return self._read_rgba_pair(self._lib.hvk_read_gbuffer)
 
     def read_shading(self) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
         """(phong, ambient), each (H, W, 4): the composite's lit and shadowed colours."""
+        return self._read_rgba_pair(self._lib.hvk_read_shading)
+
+    def _read_rgba_pair(self, read: Callable[..., int]) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
         cfg = self.config
-        phong = np.empty((cfg.height, cfg.width, 4), dtype=np.float32)
-        ambient = np.empty((cfg.height, cfg.width, 4), dtype=np.float32)
-        _check(self._lib.hvk_read_shading(self._h, _ptr(phong, ctypes.c_float), _ptr(ambient, ctypes.c_float)))
-        return phong, ambient
+        a, b = (np.empty((cfg.height, cfg.width, 4), dtype=np.float32) for _ in range(2))
+        _check(read(self._h, _ptr(a, ctypes.c_float), _ptr(b, ctypes.c_float)))
+        return a, b
 
     def read_final(self) -> npt.NDArray[np.uint8]:
         cfg = self.config
