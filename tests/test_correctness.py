@@ -81,23 +81,11 @@ class ShadowReference:
 
 
 def _shadow_reference(scene: Scene, cfg: FrameConfig, frame: Frame) -> ShadowReference:
-    # The device receives the light and the offset as float32: give the reference the same values.
-    center = tuple(_f32(c) for c in cfg.light_center)
-    surface, origins, targets = ref.shadow_segments(
-        frame.position,
-        frame.normal,
-        spp=cfg.spp,
-        seed=cfg.seed,
-        center=center,
-        radius=_f32(cfg.light_radius),
-        offset=_f32(cfg.shadow_offset),
-        sampler=cfg.sampler,
-        origin=cfg.origin,
-        max_coordinate=float(np.abs(scene.triangles()).max()),
+    # The device receives the light and the offset as float32: frame_segments gives the reference the same values.
+    surface, origins, targets, behind = ref.frame_segments(
+        cfg, frame.position, frame.normal, max_coordinate=float(np.abs(scene.triangles()).max())
     )
-    blockers = ref.shadow_first_blockers(
-        scene.triangles(), origins, targets, ref.behind_receiver(frame.position, frame.normal, targets)
-    )
+    blockers = ref.shadow_first_blockers(scene.triangles(), origins, targets, behind)
     factor = np.zeros(surface.shape)
     factor[surface] = ref.adaptive_fraction(blockers != ref.UNBLOCKED, cfg.adaptive)
     return ShadowReference(factor, surface, origins, targets, blockers)
