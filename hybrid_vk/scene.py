@@ -134,6 +134,11 @@ class Scene:
         """Diagonal of the scene's bounding box (sets near/far planes and the ray offset)."""
         return float(np.linalg.norm(self.vertices.max(axis=0).astype(np.float64) - self.vertices.min(axis=0)))
 
+    def max_coordinate(self) -> float:
+        """Largest |coordinate| of any triangle corner: the scale of the ulp origin rule's
+        near-zero fallback (the native side derives the same from the uploaded triangles)."""
+        return float(np.abs(self.triangles()).max())
+
     def digest(self) -> str:
         h = hashlib.sha256()
         for a in (self.vertices, self.faces, self.albedo, self.object_ranges):

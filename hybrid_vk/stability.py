@@ -196,7 +196,7 @@ def _plane_margin(scene: Scene, frame: Frame) -> tuple[float, float]:
     dist = np.abs((p - floor[0]) @ n)
     mag = np.abs(p32).max(axis=1)
     ulps = dist / (np.nextafter(mag, np.float32(np.inf)) - mag)
-    o = ref.ulp_origins(p32, n32, max_coordinate=float(np.abs(scene.triangles()).max())).astype(np.float64)
+    o = ref.ulp_origins(p32, n32, max_coordinate=scene.max_coordinate()).astype(np.float64)
     push = np.einsum("pc,pc->p", o - p, n32.astype(np.float64))
     ratio = push / np.maximum(dist, np.finfo(np.float64).tiny)
     return float(ratio.min()), float(ulps.max())
@@ -438,7 +438,7 @@ def case_light(r: Renderer, sizes: Sizes) -> Iterator[Row]:
             point = ref.shadow_factor_reference(
                 scene.triangles(), frame.position, frame.normal, spp=1, seed=cfg.seed, center=_f32(light.center),
                 radius=0.0, offset=float(np.float32(cfg.shadow_offset)), origin=cfg.origin,
-                max_coordinate=float(np.abs(scene.triangles()).max()),
+                max_coordinate=scene.max_coordinate(),
             )  # fmt: skip
             off = surface & (frame.shadow != point) & ~_boundary_band(point)
             yield Row("5 light extremes", "tiny light vs the point light's shadow (float64)",
@@ -551,7 +551,7 @@ def case_resolution(r: Renderer, sizes: Sizes) -> Iterator[Row]:
         want = ref.shadow_factor_reference(
             scene.triangles(), frame.position, frame.normal, spp=spp, seed=cfg.seed, center=_f32(cfg.light_center),
             radius=float(np.float32(cfg.light_radius)), offset=float(np.float32(cfg.shadow_offset)), origin=cfg.origin,
-            max_coordinate=float(np.abs(scene.triangles()).max()),
+            max_coordinate=scene.max_coordinate(),
         )  # fmt: skip
         d = int((frame.shadow != np.rint(want * spp).astype(np.float32) / np.float32(spp)).sum())
         yield Row("7 samples", f"spp {spp}, {sw}x{sh}, none", f"{d} pixels differ from the float64 reference", "0",

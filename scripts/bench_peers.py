@@ -143,9 +143,7 @@ def run_step(r: Renderer, step: int, args: argparse.Namespace, stamp: dict[str, 
     # The segments exactly as shadow.comp forms them; those toward light points behind the
     # receiver's tangent plane are blocked by rule there (not traced), and the peers' answers get
     # the same rule below, though they trace every segment.
-    surface, origins, targets, behind = frame_segments(
-        cfg, position, normal, max_coordinate=float(np.abs(scene.triangles()).max())
-    )
+    surface, origins, targets, behind = frame_segments(cfg, position, normal, max_coordinate=scene.max_coordinate())
     shadow_rays = peers.segment_rays(origins, targets)
     if len(shadow_rays) != counts.shadow_rays:
         raise RuntimeError(f"step {step}: {len(shadow_rays)} segments from the G-buffer but the shader counted "

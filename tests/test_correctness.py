@@ -83,7 +83,7 @@ class ShadowReference:
 def _shadow_reference(scene: Scene, cfg: FrameConfig, frame: Frame) -> ShadowReference:
     # The device receives the light and the offset as float32: frame_segments gives the reference the same values.
     surface, origins, targets, behind = ref.frame_segments(
-        cfg, frame.position, frame.normal, max_coordinate=float(np.abs(scene.triangles()).max())
+        cfg, frame.position, frame.normal, max_coordinate=scene.max_coordinate()
     )
     blockers = ref.shadow_first_blockers(scene.triangles(), origins, targets, behind)
     factor = np.zeros(surface.shape)

@@ -46,9 +46,7 @@ def _gbuffer_and_shadow(renderer: Renderer, scene: Scene, width: int, height: in
 def test_segment_rays_reproduce_the_shadow_image(renderer: Renderer) -> None:
     scene = thesis_scene(2)
     cfg, position, normal, shadow = _gbuffer_and_shadow(renderer, scene, 40, 30)
-    surface, origins, targets, behind = frame_segments(
-        cfg, position, normal, max_coordinate=float(np.abs(scene.triangles()).max())
-    )
+    surface, origins, targets, behind = frame_segments(cfg, position, normal, max_coordinate=scene.max_coordinate())
     rays = peers.segment_rays(origins, targets)
     assert rays.origins.dtype == rays.vectors.dtype == np.float32 and len(rays) == len(origins) * cfg.spp
     # The float32 segments, as a peer gets them, traced in float64: the device's image, pixel for pixel,
