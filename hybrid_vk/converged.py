@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from .reference import pcg4d
+from .reference import pcg4d, reverse_bits, sobol_dim1
 from .scene import Scene, atomic_write
 
 F64 = npt.NDArray[np.float64]
@@ -79,28 +79,12 @@ def default_cache_dir() -> Path:
 
 # ---- samples ----
 
-_REVERSE_BYTE = np.array([int(f"{i:08b}"[::-1], 2) for i in range(256)], dtype=np.uint8)
-
-
-def reverse_bits(x: npt.ArrayLike) -> U32:
-    """32-bit reversal of each element."""
-    a = np.ascontiguousarray(x, dtype=np.uint32)
-    b = a.view(np.uint8).reshape((*a.shape, 4))
-    out: U32 = np.ascontiguousarray(_REVERSE_BYTE[b[..., ::-1]]).view(np.uint32).reshape(a.shape)
-    return out
-
 
 def sobol_2d(n: int) -> tuple[U32, U32]:
     """The first n points of the 2-D Sobol sequence as 32-bit fractions (dimension 0 is van der
     Corput; dimension 1 has the direction numbers of the primitive polynomial x + 1)."""
     i = np.arange(n, dtype=np.uint32)
-    x0 = reverse_bits(i)
-    v = np.uint32(1 << 31)
-    x1 = np.zeros(n, dtype=np.uint32)
-    for bit in range(max(1, int(n - 1).bit_length())):
-        x1 ^= np.where((i >> np.uint32(bit)) & np.uint32(1), v, np.uint32(0)).astype(np.uint32)
-        v ^= v >> np.uint32(1)
-    return x0, x1
+    return reverse_bits(i), sobol_dim1(i)
 
 
 def owen_scramble(x: npt.ArrayLike, seed: npt.ArrayLike) -> U32:

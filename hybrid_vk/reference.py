@@ -149,7 +149,7 @@ def strata(spp: int) -> tuple[I64, I64]:
     s = np.arange(spp, dtype=np.uint32)
     if spp & (spp - 1):
         return (s % nx).astype(np.int64), (s // nx).astype(np.int64)
-    sx = (_reverse_bits(s).astype(np.uint64) * nx) >> np.uint64(32)
+    sx = (reverse_bits(s).astype(np.uint64) * nx) >> np.uint64(32)
     sy = (sobol_dim1(s).astype(np.uint64) * (spp // nx)) >> np.uint64(32)
     return sx.astype(np.int64), sy.astype(np.int64)
 
@@ -168,7 +168,7 @@ def stratified_samples(
     return _cone_points(origins, cx, cy, ball, center=center, radius=radius)
 
 
-def _reverse_bits(x: U32) -> U32:
+def reverse_bits(x: npt.ArrayLike) -> U32:
     """bitfieldReverse of GLSL on uint32 arrays."""
     v = np.asarray(x, dtype=np.uint32)
     for shift, mask in ((1, 0x55555555), (2, 0x33333333), (4, 0x0F0F0F0F), (8, 0x00FF00FF)):
@@ -180,7 +180,7 @@ def _reverse_bits(x: U32) -> U32:
 
 def owen_scramble(x: npt.ArrayLike, seed: npt.ArrayLike) -> U32:
     """samplers.glsl's owen_scramble (Burley 2020 with Vegdahl's permutation), on uint32 arrays."""
-    v = _reverse_bits(np.asarray(x, dtype=np.uint32))
+    v = reverse_bits(np.asarray(x, dtype=np.uint32))
     sd = np.asarray(seed, dtype=np.uint32)
     with np.errstate(over="ignore"):
         v = v ^ (v * np.uint32(0x3D20ADEA))
@@ -188,15 +188,16 @@ def owen_scramble(x: npt.ArrayLike, seed: npt.ArrayLike) -> U32:
         v = v * ((sd >> np.uint32(16)) | np.uint32(1))
         v = v ^ (v * np.uint32(0x05526C56))
         v = v ^ (v * np.uint32(0x53A22864))
-    return _reverse_bits(v)
+    return reverse_bits(v)
 
 
 def sobol_dim1(index: npt.ArrayLike) -> U32:
-    """The second 2-D Sobol dimension (direction numbers v0 = 2^31, v(k+1) = vk ^ (vk >> 1))."""
+    """The second 2-D Sobol dimension (direction numbers v0 = 2^31, v(k+1) = vk ^ (vk >> 1)), for
+    any 32-bit index (samplers.glsl loops over 16 bits: the same for the spp it allows)."""
     s = np.asarray(index, dtype=np.uint32)
     r = np.zeros_like(s)
     v = 0x80000000
-    for k in range(16):
+    for k in range(32):
         r = np.where((s >> np.uint32(k)) & np.uint32(1), r ^ np.uint32(v), r)
         v ^= v >> 1
     return r
@@ -210,7 +211,7 @@ def sobol_samples(
     rows, cols = np.meshgrid(np.arange(height), np.arange(width), indexing="ij")
     sx, sy, _, _ = pcg4d(cols, rows, 0x50B01, seed)
     s = np.arange(spp, dtype=np.uint32)
-    x = owen_scramble(_reverse_bits(s)[None, None, :], sx[..., None])
+    x = owen_scramble(reverse_bits(s)[None, None, :], sx[..., None])
     y = owen_scramble(sobol_dim1(s)[None, None, :], sy[..., None])
     cx, cy = ((v >> np.uint32(8)).astype(np.float64) * 2.0**-24 for v in (x, y))
     ball = volume_samples(width, height, spp, seed, center=center, radius=radius)
