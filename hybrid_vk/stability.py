@@ -318,7 +318,9 @@ def contact_mismatch(r: Renderer, gap: float, sizes: Sizes, *, origin: str) -> t
     upload(r, scene)
     w, h = sizes.contact
     spp = 4
-    cfg = frame_config(scene, w, h, spp=spp, accel="bvh", intersect="watertight", origin=origin)
+    # Points in the light's ball do not depend on where a ray starts, so the device (from its
+    # lifted origin) and the exact reference (from the surface point) aim at the same points.
+    cfg = frame_config(scene, w, h, spp=spp, accel="bvh", intersect="watertight", origin=origin, sampler="volume")
     frame = _render(r, cfg)
     dirs = ref.camera_rays(cfg.eye, cfg.target, cfg.up, cfg.fov_y_deg, width=w, height=h)
     _, tri, exact = ref.primary_reference(scene.triangles(), cfg.eye, dirs)
