@@ -13,6 +13,10 @@ from hybrid_vk.scene import Scene, thesis_scene
 
 # Pin lavapipe and keep its shader cache out of the results.
 os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
+# Under `make sanitize` the CLI subprocesses run without LeakSanitizer (this process, whose
+# sanitizer read its options at start-up, keeps it): scripts/sanitize.sh says why.
+if "HYBRIDVK_CHILD_ASAN_OPTIONS" in os.environ:
+    os.environ["ASAN_OPTIONS"] = os.environ["HYBRIDVK_CHILD_ASAN_OPTIONS"]
 
 
 @pytest.fixture(scope="session")
