@@ -13,7 +13,7 @@ find_program(GLSLANG_VALIDATOR glslangValidator REQUIRED)
 
 # glsl/*.{vert,frag,comp} -> SPIR-V as C arrays in generated headers, embedded in the library.
 set(SHADERS raster.vert raster.frag primary.comp shadow.comp composite.comp)
-file(GLOB GLSL_COMMON ${CMAKE_SOURCE_DIR}/glsl/common/*.glsl)
+file(GLOB GLSL_COMMON CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/glsl/common/*.glsl)
 set(SPIRV_HEADERS)
 foreach(shader ${SHADERS})
   string(REPLACE "." "_" var ${shader})

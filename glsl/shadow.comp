@@ -10,6 +10,7 @@ layout(constant_id = 0) const uint SPP = 3u;
 layout(constant_id = 1) const uint ACCEL = 0u;
 layout(constant_id = 2) const bool COUNT_TESTS = false;  // per-pixel triangle-test counts
 layout(constant_id = 3) const bool SKIP_HORIZON = false;  // HVK_SKIP_HORIZON
+layout(constant_id = 15) const bool SKIP_LIT = false;  // HVK_SKIP_LIT, see cone.glsl
 layout(constant_id = 5) const uint NODE_FETCH = 0u;  // HVK_FETCH_*
 layout(constant_id = 8) const uint SAMPLER = 0u;  // HVK_SAMPLER_*, see samplers.glsl
 layout(constant_id = 9) const uint INTERSECT = 0u;  // HVK_INTERSECT_*, see intersect.glsl
@@ -24,6 +25,7 @@ layout(constant_id = 14) const uint TRI_FETCH = 0u;  // HVK_FETCH_*: triangles f
 #include "intersect.glsl"
 #include "origin.glsl"
 #include "trace.glsl"
+#include "cone.glsl"
 layout(set = 0, binding = 1, rgba32f) uniform readonly image2D g_position;
 layout(set = 0, binding = 2, rgba32f) uniform readonly image2D g_normal;
 layout(set = 0, binding = 5, r32f) uniform writeonly image2D shadow_factor;
@@ -47,7 +49,7 @@ void main() {
     vec4 pos = inside ? imageLoad(g_position, ip) : vec4(0.0);
     uint tests = 0u;
     float blocked = 0.0;
-    bool horizon = false;  // answered by the horizon skip, without rays
+    bool answered = false;  // answered by the horizon or certainly-lit skip, without rays
     bool stopped = false;  // adaptive sampling stopped after its first round
     vec3 n = imageLoad(g_normal, ip).xyz;
     if (pos.w == 0.0) {
@@ -56,7 +58,9 @@ void main() {
         // The whole light ball lies behind the surface's tangent plane: every sample does (rule
         // below), so the factor is 1 with no rays.
         blocked = float(SPP / lanes);
-        horizon = true;
+        answered = true;
+    } else if (SKIP_LIT && certainly_lit(pos.xyz, n, shadow_origin(pos.xyz, n))) {
+        answered = true;  // nothing can block any sample: the factor is 0
     } else {
         vec3 o = shadow_origin(pos.xyz, n);
         uint s;
@@ -100,9 +104,9 @@ void main() {
     blocked /= float(stopped ? ADAPTIVE : SPP);
     imageStore(shadow_factor, ip, vec4(blocked));
     // Counting variant: bit 31 flags a pixel whose loops were cut short (see trace.glsl), bit 30
-    // one the horizon skip answered without rays, bit 29 one adaptive sampling stopped after
-    // ADAPTIVE rays; the low 29 bits count triangle tests.
+    // one a skip (horizon or certainly lit) answered without rays, bit 29 one adaptive sampling
+    // stopped after ADAPTIVE rays; the low 29 bits count triangle tests.
     if (COUNT_TESTS)
         test_count[px.y * frame.dims.x + px.x] = min(tests, 0x1fffffffu) | (g_truncated ? 0x80000000u : 0u) |
-                                                 (horizon ? 0x40000000u : 0u) | (stopped ? 0x20000000u : 0u);
+                                                 (answered ? 0x40000000u : 0u) | (stopped ? 0x20000000u : 0u);
 }

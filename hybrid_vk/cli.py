@@ -189,7 +189,8 @@ def _add_common(p: argparse.ArgumentParser) -> None:
                    help="shadow-ray origin: ulp (default; ulps of the position, Waechter-Binder) or fixed "
                    "(1e-4 of the scene size along the normal, the thesis's rule)")  # fmt: skip
     p.add_argument("--skips", type=skips, default=None, help="work skips: 'auto' (bvh: enclosure; none and "
-                   "spheres: none, as the thesis), 'none', or a list of enclosure,horizon")  # fmt: skip
+                   "spheres: none, as the thesis), 'none', or a list of enclosure,horizon,lit "
+                   "(lit: spheres and bvh only)")  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:

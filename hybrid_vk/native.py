@@ -23,7 +23,7 @@ HVK_ERROR_OUT_OF_MEMORY = 3
 HVK_ERROR_UNSUPPORTED = 4
 
 ACCEL_MODES = {"none": 0, "spheres": 1, "bvh": 2}
-SKIPS = {"enclosure": 1, "horizon": 2}  # HVK_SKIP_*: work that provably cannot change the answer
+SKIPS = {"enclosure": 1, "horizon": 2, "lit": 4}  # HVK_SKIP_*: work that provably cannot change the answer
 NODE_FETCH = {"storage": 0, "texel": 1}  # HVK_FETCH_*: where --accel bvh reads its nodes
 # HVK_SAMPLER_*: where shadow rays end on the light (glsl/common/samplers.glsl)
 SAMPLERS = {"volume": 0, "surface": 1, "cone": 2, "thesis": 3, "stratified": 4, "sobol": 5}

@@ -218,6 +218,14 @@ def case_certainly_lit(r: Renderer, sizes: Sizes) -> Iterator[Row]:
                 yield Row("1 certainly lit", f"elevation {elevation:g} deg, shift {shift:g}, origin {origin}",
                           f"{acne} of {int(lit.sum())} pixels nonzero", "0" if required else "-",
                           acne == 0 and lit.sum() > 0 if required else None)  # fmt: skip
+                # The certainly-lit skip (cone.glsl) must answer the same as the rays, at every
+                # elevation and scale, acne included.
+                skipped = _render(r, replace(cfg, skips=("enclosure", "lit")))
+                answered = (r.count_tests().shadow_rays - r.count_tests().rays_cast) // cfg.spp
+                same = bool(np.array_equal(skipped.shadow, frame.shadow))
+                yield Row("1 certainly lit", f"lit skip, elevation {elevation:g} deg, shift {shift:g}, origin {origin}",
+                          f"{answered} pixels answered without rays, image {'bit-identical' if same else 'differs'}",
+                          "bit-identical", same)  # fmt: skip
                 if origin == "ulp":
                     ratio, ulps = _plane_margin(scene, frame)
                     worst_ratio, worst_ulps = min(worst_ratio, ratio), max(worst_ulps, ulps)

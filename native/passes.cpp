@@ -32,7 +32,7 @@ uint32_t shadow_group_y(const hvk_config& c) { return c.shadow_group_y == 0 ? kL
 // Specialization constant ids, as declared in shadow.comp / primary.comp.
 constexpr uint32_t kSpecSpp = 0, kSpecAccel = 1, kSpecCountTests = 2, kSpecSkipHorizon = 3, kSpecNodeFetch = 5,
                    kSpecGroupX = 6, kSpecGroupY = 7, kSpecSampler = 8, kSpecIntersect = 9, kSpecOrigin = 10,
-                   kSpecStrataX = 11, kSpecAdaptive = 12, kSpecSampleLanes = 13, kSpecTriFetch = 14;
+                   kSpecStrataX = 11, kSpecAdaptive = 12, kSpecSampleLanes = 13, kSpecTriFetch = 14, kSpecSkipLit = 15;
 
 // Stratified sampling's grid: the most square STRATA_X x (spp / STRATA_X) that tiles spp exactly.
 uint32_t strata_x(uint32_t spp) {
@@ -58,7 +58,10 @@ void check_config(const hvk_config& c, const hvk_device_info& info) {
     if (c.spp == 0 || c.spp > 65536) bad("spp must be in 1..65536");
     if (c.accel > HVK_ACCEL_BVH) bad("unknown accel mode " + std::to_string(c.accel));
     if (c.primary > HVK_PRIMARY_RAY) bad("unknown primary mode " + std::to_string(c.primary));
-    if (c.skips & ~(HVK_SKIP_ENCLOSURE | HVK_SKIP_HORIZON)) bad("unknown skip bits " + std::to_string(c.skips));
+    if (c.skips & ~(HVK_SKIP_ENCLOSURE | HVK_SKIP_HORIZON | HVK_SKIP_LIT))
+        bad("unknown skip bits " + std::to_string(c.skips));
+    if ((c.skips & HVK_SKIP_LIT) && c.accel == HVK_ACCEL_NONE)
+        bad("the certainly-lit skip needs bounds to test: accel spheres or bvh, not none");
     if (c.sampler > HVK_SAMPLER_SOBOL) bad("unknown sampler " + std::to_string(c.sampler));
     if (c.adaptive >= c.spp && c.adaptive != 0)
         bad("adaptive first round " + std::to_string(c.adaptive) + " must be below spp " + std::to_string(c.spp));
@@ -290,6 +293,7 @@ std::vector<Specialization> shadow_constants(const FrameResources& f, bool count
             {kSpecAccel, f.cfg.accel},
             {kSpecCountTests, count_tests ? 1u : 0u},
             {kSpecSkipHorizon, (f.cfg.skips & HVK_SKIP_HORIZON) ? 1u : 0u},
+            {kSpecSkipLit, (f.cfg.skips & HVK_SKIP_LIT) ? 1u : 0u},
             {kSpecNodeFetch, f.cfg.bvh_node_fetch},
             {kSpecGroupX, shadow_lanes_x(f.cfg)},
             {kSpecGroupY, shadow_group_y(f.cfg)},
@@ -789,18 +793,18 @@ void Renderer::count_tests(uint64_t* triangle_tests, uint64_t* shadow_rays, uint
     read_buffer(ctx_, f.test_counts, counts.data());
     std::vector<float> position(pixels * 4);
     read_image(ctx_, f.position, position.data());
-    uint64_t tests = 0, surfaces = 0, horizon = 0, truncated = 0, stopped = 0;
+    uint64_t tests = 0, surfaces = 0, answered = 0, truncated = 0, stopped = 0;
     for (size_t i = 0; i < pixels; ++i) {  // the bits as shadow.comp packs them
         tests += counts[i] & 0x1fffffffu;
         stopped += (counts[i] >> 29) & 1u;
-        horizon += (counts[i] >> 30) & 1u;
+        answered += (counts[i] >> 30) & 1u;  // by a skip, without rays
         truncated += counts[i] >> 31;
         surfaces += position[4 * i + 3] != 0.0f;
     }
     *triangle_tests = tests;
     *truncated_pixels = truncated;
     *shadow_rays = surfaces * f.cfg.spp;  // pixel samples with a surface (effective rays)
-    *rays_cast = (surfaces - horizon) * f.cfg.spp - stopped * (f.cfg.spp - f.cfg.adaptive);
+    *rays_cast = (surfaces - answered) * f.cfg.spp - stopped * (f.cfg.spp - f.cfg.adaptive);
 }
 
 void Renderer::read_shadow(float* out) const { read_image(ctx_, rendered_frame().shadow, out); }

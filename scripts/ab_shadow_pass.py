@@ -24,8 +24,8 @@ from hybrid_vk.native import FrameConfig, Renderer
 from hybrid_vk.report import write_csv
 from hybrid_vk.scene import frame_config, thesis_scene, upload
 
-COLUMNS = ["device", "driver", "width", "height", "step", "triangles", "accel", "field", "value", "rounds", "frames",
-           "shadow_ms", "raster_ms", "frame_ms", "shadow_ms_vs_first", "commit", "date"]  # fmt: skip
+COLUMNS = ["device", "driver", "width", "height", "step", "triangles", "accel", "spp", "field", "value", "rounds",
+           "frames", "shadow_ms", "raster_ms", "frame_ms", "shadow_ms_vs_first", "commit", "date"]  # fmt: skip
 
 
 def parse_value(field: str, text: str) -> object:
@@ -48,6 +48,7 @@ def main() -> None:
     ap.add_argument("--steps", default="5,8,10")
     ap.add_argument("--res", type=resolution, default=(640, 480))
     ap.add_argument("--accel", default="bvh")
+    ap.add_argument("--spp", type=int, default=3)
     ap.add_argument("--frames", type=int, default=3)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--out", type=Path, required=True)
@@ -59,7 +60,7 @@ def main() -> None:
         for step in (int(s) for s in args.steps.split(",")):
             scene = thesis_scene(step)
             upload(r, scene)
-            base = frame_config(scene, *args.res, accel=args.accel)
+            base = frame_config(scene, *args.res, accel=args.accel, spp=args.spp)
             times: dict[str, dict[str, list[float]]] = {v: {"shadow": [], "raster": [], "frame": []} for v in values}
             for _ in range(args.rounds):
                 for v in values:
@@ -74,11 +75,13 @@ def main() -> None:
                 ms = float(np.median(times[v]["shadow"]))
                 rows.append({"device": r.device.name, "driver": r.device.driver, "width": args.res[0],
                              "height": args.res[1], "step": step, "triangles": scene.triangle_count,
-                             "accel": args.accel, "field": args.field, "value": v, "rounds": args.rounds,
-                             "frames": args.frames, "shadow_ms": ms, "raster_ms": float(np.median(times[v]["raster"])),
+                             "accel": args.accel, "spp": args.spp, "field": args.field, "value": v,
+                             "rounds": args.rounds, "frames": args.frames, "shadow_ms": ms,
+                             "raster_ms": float(np.median(times[v]["raster"])),
                              "frame_ms": float(np.median(times[v]["frame"])), "shadow_ms_vs_first": ms / first,
                              **stamp})  # fmt: skip
-                print(f"step {step:2d} {args.field}={v:8s} shadow {ms:9.1f} ms  ({ms / first:.3f} x {values[0]})")
+                ratio = f"{ms / first:.3f} x {values[0]}"
+                print(f"step {step:2d} spp {args.spp} {args.field}={v:8s} shadow {ms:9.1f} ms  ({ratio})")
     write_csv(rows, args.out, COLUMNS)
 
 

@@ -29,12 +29,18 @@ def _rows(r: Renderer, case: str) -> list[st.Row]:
 
 def test_certainly_lit(renderer: Renderer) -> None:
     rows = _rows(renderer, "certainly-lit")
-    robust = [row for row in rows if "origin ulp" in row.parameters]
+    rays = [row for row in rows if row.parameters.startswith("elevation")]
+    robust = [row for row in rays if "origin ulp" in row.parameters]
     assert len(robust) == 8 and all(row.passed for row in robust)  # 4 elevations x 2 positions, 0 acne
     assert all(int(row.measured.split(" of ")[1].split()[0]) > 100 for row in robust)  # enough pixels tested
     # The fixed epsilon, 1e-4 of the scene's size, is too small once the scene sits at 1e4: acne.
-    shifted_fixed = [row for row in rows if "shift 10000, origin fixed" in row.parameters]
+    shifted_fixed = [row for row in rays if "shift 10000, origin fixed" in row.parameters]
     assert any(not row.measured.startswith("0 of") for row in shifted_fixed)
+    # The certainly-lit skip gives the same image in all 16 configurations, and answers pixels
+    # (at least where the light is not a sliver at 1e4).
+    skip = [row for row in rows if row.parameters.startswith("lit skip")]
+    assert len(skip) == 16 and all(row.passed for row in skip)
+    assert all(int(row.measured.split()[0]) > 100 for row in skip if "shift 0," in row.parameters)
 
 
 def test_edge_leaks(renderer: Renderer) -> None:

@@ -46,9 +46,10 @@ extern "C" {
 
 /* Work skips (hvk_config.skips): each leaves the shadow factor unchanged where its condition holds. */
 #define HVK_SKIP_ENCLOSURE 1u /* shadow rays ignore the scene's convex enclosure (the room) */
-#define HVK_SKIP_HORIZON                                                    \
-    2u /* light entirely below the surface's horizon: 1, no rays (exact for \
-          closed geometry: a ray from a surface's back side meets the mesh) */
+#define HVK_SKIP_HORIZON 2u   /* light ball wholly behind the receiver's tangent plane: 1, no rays */
+#define HVK_SKIP_LIT                                                                          \
+    4u /* "certainly lit": no bound (object sphere, BVH leaf box) meets the cone from the ray \
+          origin to the light ball: 0, no rays. spheres and bvh only */
 
 typedef struct hvk_context hvk_context;
 
