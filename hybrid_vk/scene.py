@@ -316,7 +316,9 @@ def _place(v: npt.NDArray[np.float64], f: npt.NDArray[np.int64], name: str) -> S
 # Skips on by default per mode: none and spheres are the thesis's baselines and run as it did.
 # bvh skips the enclosure (0.33x, 0.72x, 0.92x the shadow pass at steps 1, 5, 10) but not the horizon
 # pixels: exact, yet 1.01-1.04x slower on lavapipe since rays behind the receiver are answered
-# without tracing anyway, and a SIMD group waits for its slowest lane (results/skips.csv).
+# without tracing anyway, and a SIMD group waits for its slowest lane (results/skips.csv); nor the
+# certainly-lit pixels: exact too, but 1.46-1.57x slower at steps 5 and 10, spp 3, paying only at
+# step 1 (0.80x) and spp 64 (0.89x at step 5) (results/skip-lit.csv).
 DEFAULT_SKIPS: dict[str, tuple[str, ...]] = {"none": (), "spheres": (), "bvh": ("enclosure",)}
 
 
