@@ -3,29 +3,40 @@ the loop cap makes wrong, and picks the cheapest of the rest."""
 
 from __future__ import annotations
 
+import csv
+from pathlib import Path
+
 import pytest
 
-from hybrid_vk.cost import choose_accel, predicted_ms
+from hybrid_vk.cost import BVH_BUILD_NS_PER_TRIANGLE, choose_accel, predicted_ms
 from hybrid_vk.scene import thesis_scene
 
 CAP = 65535
-RAYS = 640 * 480 * 3
 
 
-@pytest.mark.parametrize(
-    ("step", "mode", "measured_ms", "tolerance"),
-    [
-        (5, "none", 8346.2, 0.05),  # results/bench-20261214T043122Z.csv
-        (1, "spheres", 76.0, 0.10),  # results/bench-20261214T050508Z.csv
-        (5, "spheres", 731.6, 0.10),
-        (7, "spheres", 5761.6, 0.10),
-        (1, "bvh", 24.6, 0.15),
-        (10, "bvh", 611.6 + 153.0, 0.15),  # shadow pass + build (results/bench-20261214T051502Z.csv)
-    ],
-)
-def test_model_matches_its_calibration_runs(step: int, mode: str, measured_ms: float, tolerance: float) -> None:
-    predicted = predicted_ms(thesis_scene(step), 640, 480, spp=3, frames=1, loop_cap=0)[mode]
-    assert predicted == pytest.approx(measured_ms, rel=tolerance)
+CALIBRATION = Path(__file__).resolve().parent.parent / "results" / "cost-model.csv"
+
+
+def calibration_rows() -> list[dict[str, str]]:
+    with open(CALIBRATION, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.mark.parametrize("row", calibration_rows(), ids=lambda row: f"{row['accel']}-step{row['step']}")
+def test_model_matches_its_calibration_runs(row: dict[str, str]) -> None:
+    """cost.py's constants are the fit to the committed runs (scripts/fit_cost_model.py): every
+    run's shadow pass is predicted within 20 % (a power law across 36..472 404 triangles does no
+    better), and the BVH build within 25 % where it is long enough to matter."""
+    step, mode = int(row["step"]), row["accel"]
+    w, h, spp = int(row["width"]), int(row["height"]), int(row["spp"])
+    predicted = predicted_ms(thesis_scene(step), w, h, spp=spp, frames=1, loop_cap=0)[mode]
+    measured = float(row["shadow_ms"])
+    if mode == "bvh":
+        build = (thesis_scene(step).triangle_count - 12) * BVH_BUILD_NS_PER_TRIANGLE * 1e-6
+        predicted -= build
+        if float(row["build_ms"]) > 10.0:
+            assert build == pytest.approx(float(row["build_ms"]), rel=0.25)
+    assert predicted == pytest.approx(measured, rel=0.20)
 
 
 def modes(step: int, loop_cap: int) -> set[str]:

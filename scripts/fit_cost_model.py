@@ -1,0 +1,95 @@
+"""Measures what `--accel auto`'s cost model (hybrid_vk/cost.py) needs, on this device, with the
+current defaults (sampler, intersection, origin, skips), and fits its constants:
+
+    .venv/bin/python scripts/fit_cost_model.py --out results/cost-model.csv
+
+Per mode and thesis step: the median shadow-pass time over --frames frames after a warm-up frame
+(640x480, spp 3, the thesis's setting), and for bvh the host build time of a fresh build. The fit
+is least squares: none linear in the triangle count, spheres linear in the object count, bvh a
+power law in the triangle count (log-log), the build linear in the triangle count. The script
+prints the constants to paste into cost.py and each row's prediction error; tests/test_cost.py
+checks cost.py against the committed CSV.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from hybrid_vk.bench import source_commit, utc_now
+from hybrid_vk.native import Renderer, build_bvh
+from hybrid_vk.report import write_csv
+from hybrid_vk.scene import frame_config, thesis_scene, upload
+
+COLUMNS = ["device", "driver", "width", "height", "spp", "step", "triangles", "objects", "accel", "intersect",
+           "sampler", "frames", "shadow_ms", "build_ms", "commit", "date"]  # fmt: skip
+STEPS = {"none": (1, 3, 5), "spheres": (1, 3, 5, 7), "bvh": tuple(range(1, 11))}
+WIDTH, HEIGHT, SPP = 640, 480, 3
+
+
+def measure(frames: int) -> list[dict[str, object]]:
+    stamp = {"commit": source_commit(), "date": utc_now()}
+    rows: list[dict[str, object]] = []
+    with Renderer() as r:
+        for step in range(1, 11):
+            scene = thesis_scene(step)
+            upload(r, scene)
+            build_ms = min(build_bvh(scene.triangles()[scene.enclosure_triangles :]).build_ms for _ in range(3))
+            for accel, steps in STEPS.items():
+                if step not in steps:
+                    continue
+                cfg = frame_config(scene, WIDTH, HEIGHT, spp=SPP, accel=accel)
+                r.configure(cfg)
+                r.render(1)  # JIT warm-up
+                shadow_ms = float(np.median(r.render(frames).shadow_ms))
+                rows.append({"device": r.device.name, "driver": r.device.driver, "width": WIDTH, "height": HEIGHT,
+                             "spp": SPP, "step": step, "triangles": scene.triangle_count,
+                             "objects": len(scene.object_ranges), "accel": accel, "intersect": cfg.intersect,
+                             "sampler": cfg.sampler, "frames": frames, "shadow_ms": shadow_ms,
+                             "build_ms": build_ms if accel == "bvh" else "", **stamp})  # fmt: skip
+                print(
+                    f"step {step:2d} {accel:8s} shadow {shadow_ms:9.1f} ms"
+                    + (f"  build {build_ms:.1f} ms" if accel == "bvh" else "")
+                )
+    return rows
+
+
+def fit(rows: list[dict[str, object]]) -> dict[str, float]:
+    """cost.py's constants from the rows (ns per ray; ns per triangle for the build)."""
+    rays = WIDTH * HEIGHT * SPP
+
+    def series(accel: str, key: str) -> tuple[np.ndarray, np.ndarray]:
+        sel = [row for row in rows if row["accel"] == accel]
+        return (np.array([float(row[key]) for row in sel]),  # type: ignore[arg-type]
+                np.array([float(row["shadow_ms"]) * 1e6 / rays for row in sel]))  # type: ignore[arg-type]  # fmt: skip
+
+    m, ns = series("none", "triangles")
+    none = float(m @ ns / (m @ m))
+    k, ns = series("spheres", "objects")
+    per_object, fixed = np.polyfit(k, ns, 1)
+    m, ns = series("bvh", "triangles")
+    exponent, log_scale = np.polyfit(np.log(m - 12), np.log(ns), 1)  # the room's 12 are not in the tree
+    bvh = [row for row in rows if row["accel"] == "bvh"]
+    tris = np.array([float(row["triangles"]) - 12 for row in bvh])  # type: ignore[arg-type]
+    build = np.array([float(row["build_ms"]) * 1e6 for row in bvh])  # type: ignore[arg-type]
+    build_ns = float(tris @ build / (tris @ tris))
+    return {"NS_PER_SCENE_TRIANGLE_NONE": none, "NS_PER_SPHERE_TEST": float(per_object),
+            "SPHERES_FIXED_NS": float(fixed), "BVH_NS_SCALE": float(np.exp(log_scale)),
+            "BVH_NS_EXPONENT": float(exponent), "BVH_BUILD_NS_PER_TRIANGLE": build_ns}  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--frames", type=int, default=3)
+    ap.add_argument("--out", type=Path, required=True)
+    args = ap.parse_args()
+    rows = measure(args.frames)
+    write_csv(rows, args.out, COLUMNS)
+    for name, value in fit(rows).items():
+        print(f"{name} = {value:.4g}")
+
+
+if __name__ == "__main__":
+    main()
