@@ -3,7 +3,7 @@
 Shadow-pass cost per ray, in ns of pass time (both cores), fitted by scripts/fit_cost_model.py to
 results/cost-model.csv: 640x480, spp 3, the defaults (cone sampler, watertight intersection with
 its fp64 tie-break, ulp origins, bvh skipping the enclosure); llvmpipe LLVM 15.0.6, Mesa 22.3.6,
-at commit 0737014d6e1b. Every row there is predicted within 19 %:
+at commit 844663e8026c. Every row there is predicted within 19 %:
 - none:    M triangles x 6.04 ns (steps 1, 3, 5);
 - spheres: K objects x 5.95 ns + 121.8 ns for the triangles of the objects a ray enters
            (steps 1, 3, 5, 7);
