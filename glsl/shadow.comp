@@ -52,6 +52,7 @@ void main() {
     bool answered = false;  // answered by the horizon or certainly-lit skip, without rays
     bool stopped = false;  // adaptive sampling stopped after its first round
     vec3 n = imageLoad(g_normal, ip).xyz;
+    vec3 o = shadow_origin(pos.xyz, n);
     if (pos.w == 0.0) {
         // no surface, no rays: factor 0
     } else if (SKIP_HORIZON && dot(n, frame.light.xyz - pos.xyz) <= -frame.light.w) {
@@ -59,10 +60,9 @@ void main() {
         // below), so the factor is 1 with no rays.
         blocked = float(SPP / lanes);
         answered = true;
-    } else if (SKIP_LIT && certainly_lit(pos.xyz, n, shadow_origin(pos.xyz, n))) {
+    } else if (SKIP_LIT && certainly_lit(pos.xyz, n, o)) {
         answered = true;  // nothing can block any sample: the factor is 0
     } else {
-        vec3 o = shadow_origin(pos.xyz, n);
         uint s;
         uint end = lane + SPP / lanes;
         for (s = lane; s < end; ++s) {

@@ -7,8 +7,8 @@ Per mode and thesis step: the median shadow-pass time over --frames frames after
 (640x480, spp 3, the thesis's setting), and for bvh the host build time of a fresh build. The fit
 is least squares: none linear in the triangle count, spheres linear in the object count, bvh a
 power law in the triangle count (log-log), the build linear in the triangle count. The script
-prints the constants to paste into cost.py and each row's prediction error; tests/test_cost.py
-checks cost.py against the committed CSV.
+prints the constants to paste into cost.py; tests/test_cost.py checks cost.py's predictions
+against every committed row.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ COLUMNS = ["device", "driver", "width", "height", "spp", "step", "triangles", "o
            "sampler", "frames", "shadow_ms", "build_ms", "commit", "date"]  # fmt: skip
 STEPS = {"none": (1, 3, 5), "spheres": (1, 3, 5, 7), "bvh": tuple(range(1, 11))}
 WIDTH, HEIGHT, SPP = 640, 480, 3
+ROOM = thesis_scene(1).enclosure_triangles  # the same room at every step, outside the BVH
 
 
 def measure(frames: int) -> list[dict[str, object]]:
@@ -70,9 +71,9 @@ def fit(rows: list[dict[str, object]]) -> dict[str, float]:
     k, ns = series("spheres", "objects")
     per_object, fixed = np.polyfit(k, ns, 1)
     m, ns = series("bvh", "triangles")
-    exponent, log_scale = np.polyfit(np.log(m - 12), np.log(ns), 1)  # the room's 12 are not in the tree
+    exponent, log_scale = np.polyfit(np.log(m - ROOM), np.log(ns), 1)
     bvh = [row for row in rows if row["accel"] == "bvh"]
-    tris = np.array([float(row["triangles"]) - 12 for row in bvh])  # type: ignore[arg-type]
+    tris = np.array([float(row["triangles"]) - ROOM for row in bvh])  # type: ignore[arg-type]
     build = np.array([float(row["build_ms"]) * 1e6 for row in bvh])  # type: ignore[arg-type]
     build_ns = float(tris @ build / (tris @ tris))
     return {"NS_PER_SCENE_TRIANGLE_NONE": none, "NS_PER_SPHERE_TEST": float(per_object),

@@ -27,12 +27,12 @@ def test_model_matches_its_calibration_runs(row: dict[str, str]) -> None:
     """cost.py's constants are the fit to the committed runs (scripts/fit_cost_model.py): every
     run's shadow pass is predicted within 20 % (a power law across 36..472 404 triangles does no
     better), and the BVH build within 25 % where it is long enough to matter."""
-    step, mode = int(row["step"]), row["accel"]
+    scene, mode = thesis_scene(int(row["step"])), row["accel"]
     w, h, spp = int(row["width"]), int(row["height"]), int(row["spp"])
-    predicted = predicted_ms(thesis_scene(step), w, h, spp=spp, frames=1, loop_cap=0)[mode]
+    predicted = predicted_ms(scene, w, h, spp=spp, frames=1, loop_cap=0)[mode]
     measured = float(row["shadow_ms"])
     if mode == "bvh":
-        build = (thesis_scene(step).triangle_count - 12) * BVH_BUILD_NS_PER_TRIANGLE * 1e-6
+        build = (scene.triangle_count - scene.enclosure_triangles) * BVH_BUILD_NS_PER_TRIANGLE * 1e-6
         predicted -= build
         if float(row["build_ms"]) > 10.0:
             assert build == pytest.approx(float(row["build_ms"]), rel=0.25)
