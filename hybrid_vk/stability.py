@@ -221,7 +221,8 @@ def case_certainly_lit(r: Renderer, sizes: Sizes) -> Iterator[Row]:
                 # The certainly-lit skip (cone.glsl) must answer the same as the rays, at every
                 # elevation and scale, acne included.
                 skipped = _render(r, replace(cfg, skips=("enclosure", "lit")))
-                answered = (r.count_tests().shadow_rays - r.count_tests().rays_cast) // cfg.spp
+                counts = r.count_tests()  # one counting pass and read-back
+                answered = (counts.shadow_rays - counts.rays_cast) // cfg.spp
                 same = bool(np.array_equal(skipped.shadow, frame.shadow))
                 yield Row("1 certainly lit", f"lit skip, elevation {elevation:g} deg, shift {shift:g}, origin {origin}",
                           f"{answered} pixels answered without rays, image {'bit-identical' if same else 'differs'}",
