@@ -190,4 +190,4 @@ def thesis_scene(step: int, seed: int = 1) -> Scene:
 def _hue_to_rgb(h: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     k = (np.array([5.0, 3.0, 1.0])[None, :] + 6.0 * h[:, None]) % 6.0
     rgb = 1.0 - np.clip(np.minimum(k, 4.0 - k), 0.0, 1.0)  # hsv with s = 1, v = 1
-    return 0.25 + 0.6 * rgb
+    return np.asarray(0.25 + 0.6 * rgb, dtype=np.float64)

@@ -174,8 +174,8 @@ def reverse_bits(x: npt.ArrayLike) -> U32:
     v = np.asarray(x, dtype=np.uint32)
     for shift, mask in ((1, 0x55555555), (2, 0x33333333), (4, 0x0F0F0F0F), (8, 0x00FF00FF)):
         m, k = np.uint32(mask), np.uint32(shift)
-        v = ((v >> k) & m) | ((v & m) << k)
-    out: U32 = (v >> np.uint32(16)) | (v << np.uint32(16))
+        v = (((v >> k) & m) | ((v & m) << k)).astype(np.uint32)
+    out: U32 = ((v >> np.uint32(16)) | (v << np.uint32(16))).astype(np.uint32)
     return out
 
 
