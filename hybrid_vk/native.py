@@ -152,6 +152,7 @@ class _SceneStats(ctypes.Structure):
         ("map_faces_skipped", ctypes.c_uint32),
         ("map_triangles", ctypes.c_uint32),
         ("map_compare_linear", ctypes.c_uint32),
+        ("backface_skip_applied", ctypes.c_uint32),
     ]
 
 
@@ -506,6 +507,7 @@ class SceneStats:
     map_faces_skipped: int  # bit k: cube face MAP_FACES[k] has no geometry in its frustum, not rendered
     map_triangles: int  # triangles drawn into the shadow map per frame, all faces
     map_compare_linear: int  # PCF taps are 2x2 filtered comparisons
+    backface_skip_applied: int  # the raster pass culls back faces (closed meshes seen from outside)
 
     @property
     def skipped_faces(self) -> str:

@@ -13,12 +13,14 @@ from dataclasses import asdict, dataclass
 # Skips on by default per mode: none and spheres are the thesis's baselines and run as it did; bvh
 # skips the enclosure (measured faster; the others are exact but measured slower by default:
 # docs/decisions.md, "Default skips"), and so does rayquery, whose structure leaves it out as the
-# BVH does (the certainly-lit skip has no bounds to test there).
+# BVH does (the certainly-lit skip has no bounds to test there). Both cull the back faces of closed
+# meshes in the raster pass (results/backfaces.csv: 0.70x the raster pass at step 10; it changes
+# only pixels where a back face ties the front one within the depth buffer's resolution).
 DEFAULT_SKIPS: dict[str, tuple[str, ...]] = {
     "none": (),
     "spheres": (),
-    "bvh": ("enclosure",),
-    "rayquery": ("enclosure",),
+    "bvh": ("enclosure", "backfaces"),
+    "rayquery": ("enclosure", "backfaces"),
 }
 
 

@@ -65,7 +65,7 @@ struct TriShading {  // 32 bytes
 };
 static_assert(sizeof(TriShading) == 32, "TriShading is 2 vec4 in primary.comp");
 
-struct RasterVertex {  // 48 bytes, one per triangle corner (flat shading: no sharing)
+struct RasterVertex {  // 48 bytes; corners with the same record share one (scene.cpp)
     Vec4 position, normal, albedo;
 };
 static_assert(sizeof(RasterVertex) == 48, "RasterVertex must match raster.vert inputs");

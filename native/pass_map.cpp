@@ -78,12 +78,13 @@ class MapPass : public Pass {
             VK_CHECK(vkCreateFramebuffer(s.ctx.device(), &fb, nullptr, &framebuffer));
             framebuffers_[k] = UniqueFramebuffer(s.ctx.device(), framebuffer);
         }
-        std::vector<uint32_t> indices;  // the corners of each face's objects (vertices are not shared)
+        std::vector<uint32_t> indices;  // the corners of each face's objects, as their vertex records
         indices.reserve(first_.back() + count_.back());
         for (uint32_t k = 0; k < HVK_MAP_FACES; ++k)
             for (uint32_t o : faces_[k]) {
                 const UVec4& range = s.scene.host_objects[o].range;
-                for (uint32_t v = 3 * range.x; v < 3 * (range.x + range.y); ++v) indices.push_back(v);
+                for (uint32_t v = 3 * range.x; v < 3 * (range.x + range.y); ++v)
+                    indices.push_back(s.scene.host_corner_vertex[v]);
             }
         index_buffer_ = make_uploaded_buffer(s.ctx, indices.data(), indices.size() * sizeof(uint32_t),
                                              VK_BUFFER_USAGE_INDEX_BUFFER_BIT);

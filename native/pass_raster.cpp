@@ -3,6 +3,7 @@
 #include <array>
 #include <iterator>
 
+#include "backfaces.hpp"
 #include "check.hpp"
 #include "pass_gbuffer.hpp"
 #include "passes.hpp"
@@ -27,7 +28,9 @@ class RasterPass : public Pass {
         : width_(s.cfg.width),
           height_(s.cfg.height),
           vertices_(s.scene.vertices.buffer),
-          vertex_count_(s.scene.triangle_count * 3) {
+          indices_(s.scene.corner_indices.buffer),
+          index_count_(s.scene.triangle_count * 3),
+          culled_from_(backface_skip_exact(s.cfg, s.scene) ? s.scene.enclosure_triangles * 3 : index_count_) {
         bindings_ = declared_bindings(spirv(Shader::RasterVert));
         for (uint32_t b : declared_bindings(spirv(Shader::RasterFrag)))
             if (std::find(bindings_.begin(), bindings_.end(), b) == bindings_.end()) bindings_.push_back(b);
@@ -66,7 +69,8 @@ class RasterPass : public Pass {
         VkFramebuffer framebuffer = VK_NULL_HANDLE;
         VK_CHECK(vkCreateFramebuffer(s.ctx.device(), &fb, nullptr, &framebuffer));
         framebuffer_ = UniqueFramebuffer(s.ctx.device(), framebuffer);
-        pipeline_ = make_raster_pipeline(s.ctx, pipeline_layout, render_pass_);
+        if (culled_from_ > 0) pipeline_ = make_raster_pipeline(s.ctx, pipeline_layout, render_pass_, false);
+        if (culled_from_ < index_count_) culling_ = make_raster_pipeline(s.ctx, pipeline_layout, render_pass_, true);
     }
 
     void record(VkCommandBuffer cmd) const override {
@@ -83,22 +87,34 @@ class RasterPass : public Pass {
         VkRect2D scissor{{0, 0}, {width_, height_}};
         vkCmdSetViewport(cmd, 0, 1, &viewport);
         vkCmdSetScissor(cmd, 0, 1, &scissor);
-        vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline_);
         vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline_layout, 0, 1, &set, 0, nullptr);
         const VkDeviceSize offset = 0;
         vkCmdBindVertexBuffers(cmd, 0, 1, &vertices_, &offset);
-        vkCmdDraw(cmd, vertex_count_, 1, 0, 0);
+        vkCmdBindIndexBuffer(cmd, indices_, 0, VK_INDEX_TYPE_UINT32);
+        // The enclosure (seen from inside) and any mesh the back-face skip cannot prove drawn
+        // whole; then the proven closed meshes with their back faces culled.
+        if (culled_from_ > 0) {
+            vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline_);
+            vkCmdDrawIndexed(cmd, culled_from_, 1, 0, 0, 0);
+        }
+        if (culled_from_ < index_count_) {
+            vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, culling_);
+            vkCmdDrawIndexed(cmd, index_count_ - culled_from_, 1, culled_from_, 0, 0);
+        }
         vkCmdEndRenderPass(cmd);
     }
 
  private:
     uint32_t width_, height_;
     VkBuffer vertices_;
-    uint32_t vertex_count_;
+    VkBuffer indices_;
+    uint32_t index_count_;
+    uint32_t culled_from_;  // the first index drawn with back faces culled (index_count_: none)
     std::vector<uint32_t> bindings_;
     UniqueRenderPass render_pass_;
     UniqueFramebuffer framebuffer_;
-    UniquePipeline pipeline_;
+    UniquePipeline pipeline_;  // culls nothing
+    UniquePipeline culling_;   // culls back faces
 };
 }  // namespace
 

@@ -113,7 +113,8 @@ namespace {
 // triangle drawn from both sides (the room is seen from inside and user meshes have any winding),
 // nearest depth kept, `colour_targets` colour attachments, dynamic viewport and scissor.
 UniquePipeline graphics_pipeline(const Context& ctx, VkPipelineLayout layout, VkRenderPass pass, Shader vertex,
-                                 Shader fragment, uint32_t attributes, uint32_t colour_targets) {
+                                 Shader fragment, uint32_t attributes, uint32_t colour_targets,
+                                 VkCullModeFlags cull = VK_CULL_MODE_NONE) {
     UniqueShaderModule vert = make_module(ctx, spirv(vertex));
     UniqueShaderModule frag = make_module(ctx, spirv(fragment));
     std::array<VkPipelineShaderStageCreateInfo, 2> stages{};
@@ -145,7 +146,9 @@ UniquePipeline graphics_pipeline(const Context& ctx, VkPipelineLayout layout, Vk
     viewport.scissorCount = 1;
     VkPipelineRasterizationStateCreateInfo raster{VK_STRUCTURE_TYPE_PIPELINE_RASTERIZATION_STATE_CREATE_INFO};
     raster.polygonMode = VK_POLYGON_MODE_FILL;
-    raster.cullMode = VK_CULL_MODE_NONE;  // the room is seen from inside and user meshes have any winding
+    raster.cullMode = cull;
+    // Corners counter-clockwise seen from outside face outward (the scenes' convention); the
+    // projection flips y (camera.cpp), so they wind clockwise in framebuffer coordinates.
     raster.frontFace = VK_FRONT_FACE_COUNTER_CLOCKWISE;
     raster.lineWidth = 1.0f;
     VkPipelineMultisampleStateCreateInfo multisample{VK_STRUCTURE_TYPE_PIPELINE_MULTISAMPLE_STATE_CREATE_INFO};
@@ -185,8 +188,10 @@ UniquePipeline graphics_pipeline(const Context& ctx, VkPipelineLayout layout, Vk
 }
 }  // namespace
 
-UniquePipeline make_raster_pipeline(const Context& ctx, VkPipelineLayout layout, VkRenderPass pass) {
-    return graphics_pipeline(ctx, layout, pass, Shader::RasterVert, Shader::RasterFrag, 3, kGBufferTargets);
+UniquePipeline make_raster_pipeline(const Context& ctx, VkPipelineLayout layout, VkRenderPass pass,
+                                    bool cull_back_faces) {
+    return graphics_pipeline(ctx, layout, pass, Shader::RasterVert, Shader::RasterFrag, 3, kGBufferTargets,
+                             cull_back_faces ? VK_CULL_MODE_BACK_BIT : VK_CULL_MODE_NONE);
 }
 
 UniqueRenderPass make_map_render_pass(const Context& ctx) {

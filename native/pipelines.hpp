@@ -25,7 +25,9 @@ constexpr uint32_t kGBufferTargets = 4;
 constexpr VkFormat kDepthFormat = VK_FORMAT_D32_SFLOAT;
 
 UniqueRenderPass make_gbuffer_render_pass(const Context& ctx);
-UniquePipeline make_raster_pipeline(const Context& ctx, VkPipelineLayout layout, VkRenderPass pass);
+// cull_back_faces: only where backfaces.hpp proves it exact.
+UniquePipeline make_raster_pipeline(const Context& ctx, VkPipelineLayout layout, VkRenderPass pass,
+                                    bool cull_back_faces);
 
 // The shadow map's faces: a depth-only render pass (kDepthFormat, cleared, left for sampling) and
 // its pipeline (map.vert, map.frag: the fragment's distance from the light's centre as its depth).

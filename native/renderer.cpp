@@ -2,6 +2,7 @@
 
 #include <chrono>
 
+#include "backfaces.hpp"
 #include "camera.hpp"
 #include "check.hpp"
 #include "config.hpp"
@@ -61,6 +62,7 @@ double Renderer::configure(const hvk_config& cfg) {
     const double pipeline_ms = frame->create(setup);
     frame_ = std::move(frame);
     skip_enclosure_ = p.skip_enclosure;
+    skip_backfaces_ = backface_skip_exact(cfg, *scene_);
     map_ = std::move(p.map);
     return pipeline_ms;
 }
@@ -117,6 +119,7 @@ hvk_scene_stats Renderer::scene_stats() const {
         }
     }
     out.enclosure_skip_applied = frame_ && skip_enclosure_ ? 1u : 0u;
+    out.backface_skip_applied = frame_ && skip_backfaces_ ? 1u : 0u;
     if (frame_ && map_) {
         out.map_faces_skipped = map_->faces_skipped;
         out.map_triangles = map_->triangles;

@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <string>
+#include <unordered_map>
 
 #include "check.hpp"
 #include "enclosure.hpp"
@@ -83,17 +85,35 @@ HostScene prepare_scene(const Context& ctx, const float* positions, const float*
     host.enclosure_triangles = enclosure_triangles;
     std::vector<RasterVertex>& vertices = host.vertices;
     std::vector<TriShading>& shading = host.shading;
-    vertices.resize(size_t(triangle_count) * 3);
     shading.resize(triangle_count);
+    host.corner_vertex.resize(size_t(triangle_count) * 3);
+    vertices.reserve(size_t(triangle_count) * 3);
+    // Corners with the same record (position, normal, albedo; bit for bit) share one vertex: the
+    // raster pass draws indexed and shades each once (a box face's two triangles share two corners).
+    struct RecordHash {
+        size_t operator()(const std::array<uint32_t, 12>& r) const {
+            uint64_t h = 1469598103934665603ull;
+            for (uint32_t w : r) h = (h ^ w) * 1099511628211ull;
+            return size_t(h);
+        }
+    };
+    std::unordered_map<std::array<uint32_t, 12>, uint32_t, RecordHash> seen;
+    seen.reserve(size_t(triangle_count) * 2);
     float& max_abs = host.max_abs;
     for (uint32_t i = 0; i < triangle_count; ++i) {
         const float* p = positions + size_t(i) * 9;
         for (int k = 0; k < 9; ++k) max_abs = std::max(max_abs, std::fabs(p[k]));
         const float* n = normals + size_t(i) * 3;
         const float* a = albedo + size_t(i) * 3;
-        for (int c = 0; c < 3; ++c)
-            vertices[size_t(i) * 3 + c] = {
+        for (int c = 0; c < 3; ++c) {
+            const RasterVertex v{
                 {p[3 * c], p[3 * c + 1], p[3 * c + 2], 1.0f}, {n[0], n[1], n[2], 0.0f}, {a[0], a[1], a[2], 1.0f}};
+            std::array<uint32_t, 12> key{};
+            std::memcpy(key.data(), &v, sizeof(v));
+            const auto [it, fresh] = seen.try_emplace(key, static_cast<uint32_t>(vertices.size()));
+            if (fresh) vertices.push_back(v);
+            host.corner_vertex[size_t(i) * 3 + c] = it->second;
+        }
         shading[i] = {{n[0], n[1], n[2], 0.0f}, {a[0], a[1], a[2], 1.0f}};
     }
     std::vector<Object>& objects = host.objects;
@@ -121,6 +141,8 @@ std::unique_ptr<SceneBuffers> upload_scene(const Context& ctx, HostScene&& host)
     auto scene = std::make_unique<SceneBuffers>();
     scene->vertices = make_uploaded_buffer(ctx, vertices.data(), vertices.size() * sizeof(RasterVertex),
                                            VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
+    scene->corner_indices = make_uploaded_buffer(
+        ctx, host.corner_vertex.data(), host.corner_vertex.size() * sizeof(uint32_t), VK_BUFFER_USAGE_INDEX_BUFFER_BIT);
     scene->triangles =
         make_uploaded_buffer(ctx, host.triangles.data(), triangle_bytes,
                              VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
@@ -135,8 +157,10 @@ std::unique_ptr<SceneBuffers> upload_scene(const Context& ctx, HostScene&& host)
     scene->enclosure_triangles = host.enclosure_triangles;
     set_ulp_origin(host.max_abs, *scene);
     find_enclosure_planes(host.triangles, host.enclosure_triangles, *scene);
+    scene->meshes = mesh_closure(host.triangles, host.enclosure_triangles);
     scene->host_triangles = std::move(host.triangles);
     scene->host_objects = std::move(host.objects);
+    scene->host_corner_vertex = std::move(host.corner_vertex);
     return scene;
 }
 

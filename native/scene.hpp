@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "accel_structure.hpp"
+#include "backfaces.hpp"
 #include "buffers.hpp"
 #include "bvh.hpp"
 #include "context.hpp"
@@ -15,9 +16,11 @@
 namespace hvk {
 
 struct SceneBuffers {
-    Buffer vertices;                   // RasterVertex per corner: raster pass input
-    Buffer triangles;                  // ShadowTriangle per triangle: positions for every ray test
-    UniqueBufferView triangle_texels;  // the same as RGBA32F texels (HVK_FETCH_TEXEL)
+    Buffer vertices;                           // distinct RasterVertex records: raster pass input
+    Buffer corner_indices;                     // per triangle corner, its record (the raster pass's index buffer)
+    std::vector<uint32_t> host_corner_vertex;  // the same, kept for the shadow map's per-face draws
+    Buffer triangles;                          // ShadowTriangle per triangle: positions for every ray test
+    UniqueBufferView triangle_texels;          // the same as RGBA32F texels (HVK_FETCH_TEXEL)
     bool triangle_texels_whole = false;
     Buffer objects;      // Object per object: bounding spheres and triangle ranges
     Buffer tri_shading;  // TriShading per triangle: primary-ray shading at the hit
@@ -29,6 +32,10 @@ struct SceneBuffers {
     bool enclosure_convex = false;
     double interior_clearance = 0;                        // least distance of any other vertex to an enclosure plane
     std::vector<std::array<double, 4>> enclosure_planes;  // inward: n.x - d >= 0 inside, float64
+
+    // Whether the meshes (every triangle but the enclosure's) are closed and face outward, and
+    // their bounds (backfaces.hpp).
+    MeshClosure meshes;
 
     // The ulp origin rule's absolute fallback (frame.ray.yz, origin.glsl) and the farthest that
     // rule can move an origin, all from the scene's largest coordinate.
@@ -56,7 +63,8 @@ std::vector<ShadowTriangle> shadow_triangles(const float* positions, uint32_t co
 // A scene checked and laid out on the host, not yet on the device.
 struct HostScene {
     std::vector<ShadowTriangle> triangles;
-    std::vector<RasterVertex> vertices;
+    std::vector<RasterVertex> vertices;   // distinct records
+    std::vector<uint32_t> corner_vertex;  // per triangle corner: its record in vertices
     std::vector<TriShading> shading;
     std::vector<Object> objects;
     uint32_t enclosure_triangles = 0;

@@ -35,7 +35,8 @@ from hybrid_vk.reports.tables import write_csv
 from hybrid_vk.scene import thesis_scene
 
 COLUMNS = ["device", "driver", "width", "height", "step", "triangles", "accel", "spp", "field", "value", "fixed",
-           "rounds", "frames", "shadow_ms", "raster_ms", "frame_ms", "shadow_ms_vs_first", "process_cpu_ms",
+           "rounds", "frames", "shadow_ms", "raster_ms", "frame_ms", "shadow_ms_vs_first", "raster_ms_vs_first",
+           "frame_ms_vs_first", "process_cpu_ms",
            "process_cpu_vs_first", "tests_per_ray", "box_tests_per_ray", "walks", "overflowed_walks",
            "fallback_share", "candidates_per_walk", "shaft_box_tests_per_walk", "commit", "date"]  # fmt: skip
 
@@ -103,19 +104,28 @@ def main() -> None:
                     times[v]["frame"] += list(t.wall_ms)
                     if args.counts and v not in counts:
                         counts[v] = count_columns(r.count_shadow())
-            first, first_cpu = (float(np.median(times[values[0]][k])) for k in ("shadow", "cpu"))
+            first, first_cpu, first_raster, first_frame = (
+                float(np.median(times[values[0]][k])) for k in ("shadow", "cpu", "raster", "frame")
+            )
             for v in values:
-                ms, cpu_ms = (float(np.median(times[v][k])) for k in ("shadow", "cpu"))
+                ms, cpu_ms, raster_ms, frame_ms = (
+                    float(np.median(times[v][k])) for k in ("shadow", "cpu", "raster", "frame")
+                )
                 rows.append({"device": r.device.name, "driver": r.device.driver, "width": args.res[0],
                              "height": args.res[1], "step": step, "triangles": scene.triangle_count,
                              "accel": args.accel, "spp": args.spp, "field": args.field, "value": v,
                              "fixed": " ".join(args.set), "rounds": args.rounds, "frames": args.frames,
-                             "shadow_ms": ms, "raster_ms": float(np.median(times[v]["raster"])),
-                             "frame_ms": float(np.median(times[v]["frame"])), "shadow_ms_vs_first": ms / first,
+                             "shadow_ms": ms, "raster_ms": raster_ms, "frame_ms": frame_ms,
+                             "shadow_ms_vs_first": ms / first, "raster_ms_vs_first": raster_ms / first_raster,
+                             "frame_ms_vs_first": frame_ms / first_frame,
                              "process_cpu_ms": cpu_ms, "process_cpu_vs_first": cpu_ms / first_cpu,
                              **counts.get(v, {}), **stamp})  # fmt: skip
                 ratio = f"{ms / first:.3f} x {values[0]}, process CPU {cpu_ms / first_cpu:.3f} x"
-                print(f"step {step:2d} spp {args.spp} {args.field}={v:8s} shadow {ms:9.1f} ms  ({ratio})", flush=True)
+                print(
+                    f"step {step:2d} spp {args.spp} {args.field}={v:8s} shadow {ms:9.1f} ms  ({ratio})  "
+                    f"raster {raster_ms:7.1f} ms ({raster_ms / first_raster:.3f} x)",
+                    flush=True,
+                )
     write_csv(rows, args.out, COLUMNS)
 
 

@@ -58,6 +58,11 @@ class SweepSpec:
     frames: int = 20
     warmup: int = 3
 
+    def case_options(self, accel: str) -> RayOptions:
+        """One case's options: the sweep's, with the mode the case ran or was asked for (an unrun
+        auto keeps the sweep's own)."""
+        return self.options if accel == "auto" else replace(self.options, accel=accel)
+
 
 def check_options(renderer: Renderer, scene: Scene, spec: SweepSpec) -> None:
     """Raises the NativeError of a configuration the library rejects as bad input, before a sweep
@@ -101,7 +106,8 @@ def run_case(
     # enclosure's, tested apart), so the row leaves them blank.
     tests: int | float = counts.triangle_tests if accel != "rayquery" else float("nan")
     stats = renderer.scene_stats()
-    applied = [s for s in cfg.skips if s != "enclosure" or stats.enclosure_skip_applied]
+    proven = {"enclosure": stats.enclosure_skip_applied, "backfaces": stats.backface_skip_applied}
+    applied = [s for s in cfg.skips if proven.get(s, 1)]
     frame_ms = float(np.median(t.wall_ms))
     shadow_ms = float(np.median(t.shadow_ms))
     return {
@@ -152,7 +158,7 @@ def case_identity(
         "triangles": scene.triangle_count,
         "accel": accel,
         "accel_requested": requested,
-        **identity(replace(spec.options, accel=accel)),  # the case's mode, not the sweep's first
+        **identity(spec.case_options(accel)),  # the case's mode, not the sweep's first
     }
 
 
@@ -231,7 +237,7 @@ def run_sweep(
 
 def _not_run(device: DeviceInfo, key: CaseKey, spec: SweepSpec) -> dict[str, object]:
     step, width, height, requested = key
-    options = spec.options if requested == "auto" else replace(spec.options, accel=requested)
     return {"device": device.name, "driver": device.driver, "width": width, "height": height, "step": step,
-            "accel_requested": requested, **identity(options), "status": NOT_RUN, "frames": spec.frames,
+            "accel_requested": requested, **identity(spec.case_options(requested)), "status": NOT_RUN,
+            "frames": spec.frames,
             "warmup": spec.warmup}  # fmt: skip

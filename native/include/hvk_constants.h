@@ -5,7 +5,7 @@
 #define HVK_CONSTANTS_H
 
 /* Bumped whenever a struct of hybridvk.h or a value here changes meaning; checked at load. */
-#define HVK_ABI_VERSION 6
+#define HVK_ABI_VERSION 7
 
 /* Status codes of every hvk_* call. */
 #define HVK_OK 0
@@ -82,11 +82,13 @@
 #define HVK_BUNDLE_BOUND_KDOP 1u    /* 8 fixed, the cube's corner directions (a 14-DOP with the box) */
 #define HVK_BUNDLE_BOUND_COUNT 2u
 
-/* hvk_config.skips: work skips, each leaving the shadow factor unchanged where its condition holds. */
+/* hvk_config.skips: work skips, each leaving the frame unchanged where its condition holds (the
+ * first three the shadow factor, backfaces the G-buffer). */
 #define HVK_SKIP_ENCLOSURE 1u /* shadow rays ignore the scene's convex enclosure (the room) */
 #define HVK_SKIP_HORIZON 2u   /* light ball wholly behind the receiver's tangent plane: 1, no rays */
 #define HVK_SKIP_LIT 4u       /* "certainly lit": nothing meets the cone from the origin to the light: 0 */
-#define HVK_ALL_SKIPS 7u
+#define HVK_SKIP_BACKFACES 8u /* the raster pass culls back faces of closed meshes the camera sees from outside */
+#define HVK_ALL_SKIPS 15u
 
 /* hvk_config.denoise: a filter of the shadow factor between the shadow pass and the composite
  * (native/pass_denoise.cpp). Each needs the shadow pass's extra outputs (HVK_BINDING_SHADOW_AUX),
