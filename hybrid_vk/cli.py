@@ -196,6 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     st = sub.add_parser("stability", help="run the numerical-stability suite; one row per check, exit 1 on a failure")
     st.add_argument("--quick", action="store_true", help="small sizes (seconds, not minutes)")
     st.add_argument("--out", type=Path, help="also write the table as CSV (atomically)")
+    st.add_argument("--cases", metavar="NAME,...", help="only these cases (default: every one; names as the table's)")
     st.add_argument("--device", help="device index or name substring")
 
     rp = sub.add_parser("report", help="one self-contained HTML page of results (CSVs and their figures)")
@@ -339,12 +340,6 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _row_accel(row: dict[str, object], default: str) -> str:
-    """The mode a bench row ran (or, not run, was asked for); `default` for an unrun auto."""
-    accel = str(row.get("accel") or row.get("accel_requested") or default)
-    return default if accel == "auto" else accel
-
-
 def _resumable(path: Path, spec: SweepSpec, steps: list[int]) -> dict[CaseKey, dict[str, object]]:
     """The measured rows of an interrupted run of this sweep, by case; a file of another sweep, or
     not a bench CSV, is refused naming why."""
@@ -358,7 +353,8 @@ def _resumable(path: Path, spec: SweepSpec, steps: list[int]) -> dict[CaseKey, d
         raise UsageError(f"--resume {str(path)!r}: not a bench CSV ({type(e).__name__}: {e})") from None
     wanted = {(step, w, h, req) for step in steps for w, h in spec.resolutions for req in spec.accels}
     for key, row in zip(keys, rows, strict=True):
-        asked = identity(replace(spec.options, accel=_row_accel(row, spec.options.accel)))
+        # the mode the row ran, or (not run) was asked for
+        asked = identity(spec.case_options(str(row.get("accel") or row.get("accel_requested") or "auto")))
         differs = [k for k, v in asked.items() if str(row.get(k, "")) != cell(v)]
         if key not in wanted or differs:
             what = f"{differs[0]} {row.get(differs[0])}, not {asked[differs[0]]}" if differs else f"case {key}"
@@ -590,9 +586,10 @@ def cmd_stability(args: argparse.Namespace) -> int:
     from .measure import stability
 
     _check_out_file(args.out, [".csv"], "--out")
+    cases = None if args.cases is None else choices(list(stability.CASES), "--cases")(args.cases)
     with _open_renderer(args.device) as r:
         print(f"hybridvk stability on {r.device.label}{' --quick' if args.quick else ''}")
-        rows = stability.run_suite(r, stability.QUICK if args.quick else stability.FULL,
+        rows = stability.run_suite(r, stability.QUICK if args.quick else stability.FULL, cases=cases,
                                    on_row=lambda row: print(stability.format_row(row), flush=True))  # fmt: skip
         _validation_clean(r)
     if args.out is not None:

@@ -9,6 +9,11 @@ set -euo pipefail
 dir=${1:?usage: old-lavapipe.sh DIR}
 icd="$dir/lvp_icd.json"
 if [ -f "$icd" ]; then echo "$icd"; exit 0; fi
+# One unpacking at a time: the test suite's workers may all ask at once.
+mkdir -p "$(dirname "$dir")"
+exec 9>"$dir.lock"
+flock 9
+if [ -f "$icd" ]; then echo "$icd"; exit 0; fi
 version=$(apt-cache madison mesa-vulkan-drivers 2>/dev/null | awk -F'|' '$2 ~ / 22\.3\./ {gsub(/ /, "", $2); print $2; exit}')
 if [ -z "$version" ]; then
   echo "old-lavapipe: no mesa-vulkan-drivers 22.3 in the apt sources" >&2

@@ -12,7 +12,7 @@ import os
 import subprocess
 import sys
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -758,9 +758,14 @@ CASES: dict[str, Callable[[Renderer, Sizes], Iterator[Row]]] = {
 }
 
 
-def run_suite(r: Renderer, sizes: Sizes, *, on_row: Callable[[Row], None] | None = None) -> list[Row]:
+def run_suite(
+    r: Renderer, sizes: Sizes, *, on_row: Callable[[Row], None] | None = None, cases: Sequence[str] | None = None
+) -> list[Row]:
+    """Every case's rows, in CASES order (`cases`: only those, by name)."""
     rows: list[Row] = []
-    for case in CASES.values():
+    for name, case in CASES.items():
+        if cases is not None and name not in cases:
+            continue
         for row in case(r, sizes):
             rows.append(row)
             if on_row:

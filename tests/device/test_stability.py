@@ -18,7 +18,10 @@ from support import Cli
 from hybrid_vk.measure import stability as st
 from hybrid_vk.native import Renderer
 
-pytestmark = pytest.mark.sanitize  # selected by make sanitize (scripts/sanitize.sh)
+# make sanitize (scripts/sanitize.sh) runs the cases whose host paths the others do not reach:
+# degenerate meshes, the leak grid's exact edges, fresh processes, the verb itself. The rest render
+# the same code paths with other parameters, and under ASan would take most of the run.
+SANITIZE = pytest.mark.sanitize
 
 
 def _rows(r: Renderer, case: str) -> list[st.Row]:
@@ -55,6 +58,7 @@ def test_certainly_lit(renderer: Renderer) -> None:
     assert all(row.passed for row in required)
 
 
+@SANITIZE
 def test_edge_leaks(renderer: Renderer) -> None:
     rows = _rows(renderer, "leaks")
     assert [row.passed for row in rows if row.parameters.startswith("watertight")] == [True, True]
@@ -62,6 +66,7 @@ def test_edge_leaks(renderer: Renderer) -> None:
     assert any(not row.measured.startswith("0 of") for row in rows if row.parameters.startswith("mt"))
 
 
+@SANITIZE
 def test_watertight_without_fp64_does_not_leak(tmp_path: Path) -> None:
     """The fallback for devices without shaderFloat64 (forced by HYBRIDVK_DISABLE_FP64=1, read at
     device creation, hence a fresh process) leaks nowhere either."""
@@ -104,6 +109,7 @@ def test_light_extremes(renderer: Renderer) -> None:
     assert len(rows) == 5 * (1 + len(st.DENOISERS)) + 2 + 6 * len(st.MAP_TECHNIQUES) and all(row.passed for row in rows)
 
 
+@SANITIZE
 def test_degenerate_geometry(renderer: Renderer) -> None:
     rows = _rows(renderer, "degenerate")
     assert len(rows) == 10 and all(row.passed for row in rows)
@@ -116,25 +122,35 @@ def test_resolution_and_samples(renderer: Renderer) -> None:
     assert [row.passed for row in rows[-2:]] == [True, True]  # spp 1 and 1024 match the reference
 
 
+@SANITIZE
 def test_determinism(renderer: Renderer) -> None:
     rows = _rows(renderer, "determinism")
     assert [row.passed for row in rows] == [True, True]
 
 
+@SANITIZE
 def test_stability_cli_writes_csv(tmp_path: Path, cli: Cli) -> None:
-    """`hybridvk stability --quick --out` prints the table, writes the same rows as CSV, exits 0."""
+    """`hybridvk stability --quick --cases ... --out` prints the table, writes the same rows as CSV,
+    exits 0. Two cases only: every case's checks run in-process above; this is the verb's plumbing."""
     out = tmp_path / "stability.csv"
-    # A guard against a hang, not a speed test: under `make sanitize` (ASan) the quick suite, with its
-    # shadow-map and denoiser rows, runs past 300 s on this 2-core machine.
-    p = cli.run(["stability", "--quick", "--out", str(out)], tmp_path, timeout=1500)
+    # A guard against a hang, not a speed test (under `make sanitize`, ASan slows it several times).
+    p = cli.run(["stability", "--quick", "--cases", "leaks,determinism", "--out", str(out)], tmp_path, timeout=900)
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr
     with open(out) as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) > 60 and {row["passed"] for row in rows} == {"pass", "info"}
+    assert {row["case"] for row in rows} == {"2 edge/vertex leaks", "8 determinism"}
+    assert len(rows) >= 4 and {row["passed"] for row in rows} <= {"pass", "info"}
     assert p.stdout.strip().splitlines()[-1] == f"{len(rows)} checks, 0 failed"
     assert list(rows[0]) == st.CSV_COLUMNS
 
 
+@SANITIZE
+def test_stability_cli_bad_case_is_usage_error(tmp_path: Path, cli: Cli) -> None:
+    p = cli.run(["stability", "--quick", "--cases", "leaks,nosuch"], tmp_path, timeout=60)
+    assert p.returncode == 2 and p.stderr.startswith("hybridvk: error:") and "nosuch" in p.stderr
+
+
+@SANITIZE
 def test_stability_cli_bad_out_is_usage_error(tmp_path: Path, cli: Cli) -> None:
     p = cli.run(["stability", "--quick", "--out", str(tmp_path / "x.txt")], tmp_path, timeout=60)
     assert p.returncode == 2 and p.stderr.startswith("hybridvk: error:") and "Traceback" not in p.stderr
