@@ -2,45 +2,64 @@
 
 Shadow-pass cost per ray, in ns of pass time (both cores), fitted by scripts/fit_cost_model.py to
 results/cost-model.csv: 640x480, spp 3, the defaults (cone sampler, watertight intersection with
-its fp64 tie-break, ulp origins, bvh skipping the enclosure); llvmpipe LLVM 15.0.6, Mesa 22.3.6,
-at commit 844663e8026c. Every row there is predicted within 19 %:
-- none:    M triangles x 6.04 ns (steps 1, 3, 5);
-- spheres: K objects x 5.95 ns + 121.8 ns for the triangles of the objects a ray enters
-           (steps 1, 3, 5, 7);
-- bvh:     16.85 ns x (M - 12)^0.324, the room's 12 triangles being outside the tree (a power law
-           through steps 1..10, least squares in log-log), plus a one-off build of 0.295 us per
-           triangle (141 ms at step 10).
-On another device the constants are not measured; only the ordering they imply is
-assumed (rerun the script there). A mode the device refuses (a brute-force mode past its loop cap)
-is never chosen: the library's own check says which.
+its fp64 tie-break, ulp origins, bvh with bundle traversal skipping the enclosure); llvmpipe
+LLVM 15.0.6, Mesa 25.0.7 (see that file's commit column). M triangles, K objects:
+- none:     M x NS_PER_SCENE_TRIANGLE_NONE;
+- spheres:  K x NS_PER_SPHERE_TEST + SPHERES_FIXED_NS for the triangles of the objects a ray enters;
+- bvh, rayquery: exp(cubic in ln(M - 12)), the room's 12 triangles being outside the structure,
+  beyond the calibrated range continued with its end slope (a power law); plus a one-off build
+  linear in the triangle count. Bundle traversal makes bvh's curve flat to step 4, steep to step 9,
+  then flat again (its bundles overflow into per-ray walks): no power law follows it within 50 %.
+On another device the constants are not measured; only the ordering they imply is assumed (rerun
+the script there). A mode the device refuses (a brute-force mode past its loop cap, ray queries
+without the extension) is never chosen: the library's own check says which.
 """
 
 from __future__ import annotations
+
+import math
 
 from .frame import frame_config
 from .native import HVK_ERROR_UNSUPPORTED, NativeError, Renderer
 from .options import RayOptions
 from .scene import Scene
 
-NS_PER_SCENE_TRIANGLE_NONE = 6.04
-NS_PER_SPHERE_TEST = 5.946
-SPHERES_FIXED_NS = 121.8
-BVH_NS_SCALE = 16.85
-BVH_NS_EXPONENT = 0.3239
-BVH_BUILD_NS_PER_TRIANGLE = 295.2
+NS_PER_SCENE_TRIANGLE_NONE = 4.09
+NS_PER_SPHERE_TEST = 1.848
+SPHERES_FIXED_NS = 78.05
+BVH_LOG_NS = (-0.00519302, 0.119217, -0.409148, 2.9195)
+BVH_TRIANGLE_RANGE = (24.0, 472392.0)
+BVH_BUILD_NS_PER_TRIANGLE = 385.9
+RAY_QUERY_LOG_NS = (0.000561401, -0.0411204, 0.911135, 1.34344)
+RAY_QUERY_TRIANGLE_RANGE = (24.0, 472392.0)
+RAY_QUERY_BUILD_NS_PER_TRIANGLE = 161.3
+
+
+def structure_ns(coeffs: tuple[float, ...], triangles: int, calibrated: tuple[float, float]) -> float:
+    """ns per ray of a structure over `triangles` triangles: exp(polynomial in ln triangles), highest
+    power first; outside `calibrated` the tangent line in log-log at the nearer end."""
+    lo, hi = (math.log(v) for v in calibrated)
+    x = math.log(max(triangles, 1))
+    end = min(max(x, lo), hi)
+    value = sum(c * end ** (len(coeffs) - 1 - i) for i, c in enumerate(coeffs))
+    slope = sum((len(coeffs) - 1 - i) * c * end ** (len(coeffs) - 2 - i) for i, c in enumerate(coeffs[:-1]))
+    return math.exp(value + slope * (x - end))
 
 
 def predicted_ms(scene: Scene, width: int, height: int, *, spp: int, frames: int) -> dict[str, float]:
-    """Predicted shadow time for `frames` frames (plus the BVH build), per mode."""
+    """Predicted shadow time for `frames` frames (plus the structure's build), per mode."""
     rays = width * height * spp
     m, k = scene.triangle_count, len(scene.object_ranges)
+    inside = max(m - scene.enclosure_triangles, 1)
     per_ray = {
         "none": m * NS_PER_SCENE_TRIANGLE_NONE,
         "spheres": k * NS_PER_SPHERE_TEST + SPHERES_FIXED_NS,
-        "bvh": BVH_NS_SCALE * max(m - scene.enclosure_triangles, 1) ** BVH_NS_EXPONENT,
+        "bvh": structure_ns(BVH_LOG_NS, inside, BVH_TRIANGLE_RANGE),
+        "rayquery": structure_ns(RAY_QUERY_LOG_NS, inside, RAY_QUERY_TRIANGLE_RANGE),
     }
     out = {mode: rays * ns * frames * 1e-6 for mode, ns in per_ray.items()}
-    out["bvh"] += (m - scene.enclosure_triangles) * BVH_BUILD_NS_PER_TRIANGLE * 1e-6
+    out["bvh"] += inside * BVH_BUILD_NS_PER_TRIANGLE * 1e-6
+    out["rayquery"] += inside * RAY_QUERY_BUILD_NS_PER_TRIANGLE * 1e-6
     return out
 
 

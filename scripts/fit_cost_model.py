@@ -6,10 +6,11 @@ current defaults (sampler, intersection, origin, skips), and fits its constants:
 Per mode and thesis step: the median shadow-pass time over --frames frames after a warm-up frame
 (640x480, spp 3, the thesis's setting), and the build time of bvh (a fresh host build) and of
 rayquery (the driver's structures, where the device has ray queries). The fit is least squares:
-none linear in the triangle count, spheres linear in the object count, bvh and rayquery a power law
-in the triangle count (log-log), their builds linear in it. The script
-prints the constants to paste into cost.py; tests/device/test_cost.py checks cost.py's predictions
-against every committed row.
+none linear in the triangle count, spheres linear in the object count, bvh and rayquery a cubic in
+log-log (the log of the per-ray cost against the log of the triangle count; bundle traversal makes
+bvh's curve flat, then steep, then flat again, which no power law follows), their builds linear in
+the triangle count (relative error). The script prints the constants to paste into cost.py;
+tests/device/test_cost.py checks cost.py's predictions against every committed row.
 """
 
 from __future__ import annotations
@@ -39,7 +40,8 @@ def measure(frames: int) -> list[dict[str, object]]:
         for step in range(1, 11):
             scene = thesis_scene(step)
             upload(r, scene)
-            build_ms = min(build_bvh(scene.triangles()[scene.enclosure_triangles :]).build_ms for _ in range(3))
+            # the median of five host builds: one build varies by up to a third from run to run
+            build_ms = float(np.median([build_bvh(scene.triangles()[ROOM:]).build_ms for _ in range(5)]))
             for accel, steps in STEPS.items():
                 if step not in steps or (accel == "rayquery" and not r.device.ray_query):
                     continue
@@ -61,7 +63,10 @@ def measure(frames: int) -> list[dict[str, object]]:
     return rows
 
 
-def fit(rows: list[dict[str, object]]) -> dict[str, float]:
+LOG_DEGREE = 3
+
+
+def fit(rows: list[dict[str, object]]) -> dict[str, object]:
     """cost.py's constants from the rows (ns per ray; ns per triangle for the build)."""
     rays = WIDTH * HEIGHT * SPP
 
@@ -80,12 +85,14 @@ def fit(rows: list[dict[str, object]]) -> dict[str, float]:
         if not any(row["accel"] == accel for row in rows):
             continue
         m, ns = series(accel, "triangles")
-        exponent, log_scale = np.polyfit(np.log(m - ROOM), np.log(ns), 1)
-        sel = [row for row in rows if row["accel"] == accel]
+        coeffs = np.polyfit(np.log(m - ROOM), np.log(ns), LOG_DEGREE)
+        sel = [row for row in rows if row["accel"] == accel and float(row["build_ms"]) > 0]  # type: ignore[arg-type]
         tris = np.array([float(row["triangles"]) - ROOM for row in sel])  # type: ignore[arg-type]
         build = np.array([float(row["build_ms"]) * 1e6 for row in sel])  # type: ignore[arg-type]
-        out |= {f"{prefix}_NS_SCALE": float(np.exp(log_scale)), f"{prefix}_NS_EXPONENT": float(exponent),
-                f"{prefix}_BUILD_NS_PER_TRIANGLE": float(tris @ build / (tris @ tris))}  # fmt: skip
+        ratio = tris / build  # least squares of the relative error, so the large builds do not rule alone
+        out |= {f"{prefix}_LOG_NS": tuple(float(c) for c in coeffs),
+                f"{prefix}_TRIANGLE_RANGE": (float(m.min() - ROOM), float(m.max() - ROOM)),
+                f"{prefix}_BUILD_NS_PER_TRIANGLE": float(ratio.sum() / (ratio @ ratio))}  # fmt: skip
     return out
 
 
@@ -97,7 +104,8 @@ def main() -> None:
     rows = measure(args.frames)
     write_csv(rows, args.out, COLUMNS)
     for name, value in fit(rows).items():
-        print(f"{name} = {value:.4g}")
+        shown = f"({', '.join(f'{v:.6g}' for v in value)})" if isinstance(value, tuple) else f"{value:.4g}"
+        print(f"{name} = {shown}")
 
 
 if __name__ == "__main__":
