@@ -41,7 +41,8 @@ struct PassSetup {
     const Context& ctx;
     const hvk_config& cfg;
     const SceneBuffers& scene;
-    const MapPlan* map;  // the shadow map's plan (shadow_map.hpp); null with rays
+    const MapPlan* map;   // the shadow map's plan (shadow_map.hpp); null with rays
+    bool skip_backfaces;  // the raster pass culls the meshes' back faces (proven exact: backfaces.hpp)
 };
 
 // The frame's per-pixel outputs by id.

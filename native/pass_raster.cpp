@@ -3,7 +3,6 @@
 #include <array>
 #include <iterator>
 
-#include "backfaces.hpp"
 #include "check.hpp"
 #include "pass_gbuffer.hpp"
 #include "passes.hpp"
@@ -30,7 +29,7 @@ class RasterPass : public Pass {
           vertices_(s.scene.vertices.buffer),
           indices_(s.scene.corner_indices.buffer),
           index_count_(s.scene.triangle_count * 3),
-          culled_from_(backface_skip_exact(s.cfg, s.scene) ? s.scene.enclosure_triangles * 3 : index_count_) {
+          culled_from_(s.skip_backfaces ? s.scene.enclosure_triangles * 3 : index_count_) {
         bindings_ = declared_bindings(spirv(Shader::RasterVert));
         for (uint32_t b : declared_bindings(spirv(Shader::RasterFrag)))
             if (std::find(bindings_.begin(), bindings_.end(), b) == bindings_.end()) bindings_.push_back(b);

@@ -27,12 +27,12 @@ double Renderer::set_scene(const float* positions, const float* normals, const f
 Renderer::Plan Renderer::plan(const hvk_config& cfg) const {
     if (!scene_) fail(HVK_ERROR_INVALID_ARGUMENT, "configure before set_scene");
     check_config(cfg, ctx_.info());
-    Plan p{enclosure_skip_exact(cfg, *scene_), nullptr, {}};
+    Plan p{enclosure_skip_exact(cfg, *scene_), backface_skip_exact(cfg, *scene_), nullptr, {}};
     if (cfg.shadows == HVK_SHADOWS_RAYS)
         check_loop_cap(cfg, *scene_, p.skip_enclosure, ctx_.info().loop_iteration_cap);
     else
         p.map = std::make_unique<MapPlan>(plan_map(cfg, *scene_, p.skip_enclosure));
-    p.passes = frame_passes({ctx_, cfg, *scene_, p.map.get()});
+    p.passes = frame_passes({ctx_, cfg, *scene_, p.map.get(), p.skip_backfaces});
     check_outputs_fit(ctx_, p.passes, cfg.width, cfg.height);  // an absurd resolution, before allocating
     return p;
 }
@@ -56,13 +56,13 @@ double Renderer::configure(const hvk_config& cfg) {
         fail(HVK_ERROR_UNSUPPORTED, "the scene's triangles exceed maxTexelBufferElements " +
                                         std::to_string(ctx_.info().max_texel_buffer_elements) +
                                         "; read triangles from a storage buffer instead");
-    const PassSetup setup{ctx_, cfg, *scene_, p.map.get()};
+    const PassSetup setup{ctx_, cfg, *scene_, p.map.get(), p.skip_backfaces};
     auto frame =
         std::make_unique<Frame>(setup, std::move(p.passes), frame_params(cfg, *scene_, p.skip_enclosure, p.map.get()));
     const double pipeline_ms = frame->create(setup);
     frame_ = std::move(frame);
     skip_enclosure_ = p.skip_enclosure;
-    skip_backfaces_ = backface_skip_exact(cfg, *scene_);
+    skip_backfaces_ = p.skip_backfaces;
     map_ = std::move(p.map);
     return pipeline_ms;
 }

@@ -37,6 +37,7 @@ class Renderer {
     // Everything check() decides, which configure() then builds from.
     struct Plan {
         bool skip_enclosure;
+        bool skip_backfaces;
         std::unique_ptr<MapPlan> map;  // a shadow-map frame's cube map; null with rays
         std::vector<std::unique_ptr<Pass>> passes;
     };
