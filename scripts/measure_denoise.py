@@ -143,7 +143,9 @@ def measure_cost(rounds: int, frames: int) -> Path:
 EXTRA_COLUMNS = ["view", "tuned", "contact_pixels", "silhouette_pixels", "timing"]
 
 
-def measure_accuracy(view: str) -> Path:
+def measure_accuracy(view: str, samplers: tuple[str, ...] = SAMPLERS) -> Path:
+    """The sweep on one view; `samplers` a subset of SAMPLERS to shorten a run on a view not tuned on
+    (each sampler's rows are complete on their own: its equal-error and equal-time figures)."""
     scene = VIEWS[view]()
     if view == TUNED:
         modes = [
@@ -153,14 +155,14 @@ def measure_accuracy(view: str) -> Path:
     else:  # the tuned strengths, and the aaf ones either side, to see whether the choice carries over
         i = MU_SWEEP.index(DEFAULT_MU)
         modes = [*accuracy.denoisers(["aaf"], MU_SWEEP[max(0, i - 1) : i + 2]), ("atrous", ATROUS_NOMINAL_MU)]
-    raw = accuracy.AccuracySpec(width=WIDTH, height=HEIGHT, spps=SPPS, samplers=SAMPLERS, adaptives=(0, 16),
+    raw = accuracy.AccuracySpec(width=WIDTH, height=HEIGHT, spps=SPPS, samplers=samplers, adaptives=(0, 16),
                                 seeds=SEEDS, frames=1)  # fmt: skip
     # One (sampler, spp) at a time, undenoised then denoised: the rows a comparison pairs are timed
     # minutes apart at most, not an hour, on a machine whose load drifts.
-    specs = [replace(raw, samplers=[sampler], spps=[spp]) for sampler in SAMPLERS for spp in SPPS]
+    specs = [replace(raw, samplers=[sampler], spps=[spp]) for sampler in samplers for spp in SPPS]
     specs += [replace(raw, samplers=[sampler], spps=[spp], adaptives=(0,), denoisers=modes)
-              for sampler in SAMPLERS for spp in DENOISED_SPPS]  # fmt: skip
-    specs.sort(key=lambda spec: (SAMPLERS.index(spec.samplers[0]), spec.spps[0], spec.denoisers[0][0] != "none"))
+              for sampler in samplers for spp in DENOISED_SPPS]  # fmt: skip
+    specs.sort(key=lambda spec: (samplers.index(spec.samplers[0]), spec.spps[0], spec.denoisers[0][0] != "none"))
     with Renderer() as r:
         upload(r, scene)
         surface = accuracy.render_surface(r, scene, raw)
@@ -447,6 +449,7 @@ def main() -> None:
     c.add_argument("--frames", type=int, default=5)
     a = sub.add_parser("accuracy")
     a.add_argument("--view", choices=list(VIEWS), required=True)
+    a.add_argument("--samplers", default=",".join(SAMPLERS), help="a subset of " + ",".join(SAMPLERS))
     t = sub.add_parser("retime", help="retime a finished sweep's CSV and redraw its figures")
     t.add_argument("--view", choices=list(VIEWS), required=True)
     s = sub.add_parser("summary")
@@ -457,7 +460,10 @@ def main() -> None:
     if args.what in ("cost", "all"):
         measure_cost(getattr(args, "rounds", 5), getattr(args, "frames", 5))
     if args.what == "accuracy":
-        measure_accuracy(args.view)
+        samplers = tuple(args.samplers.split(","))
+        if not samplers or not set(samplers) <= set(SAMPLERS):
+            ap.error(f"--samplers: a comma-separated subset of {','.join(SAMPLERS)}")
+        measure_accuracy(args.view, samplers)
     if args.what == "retime":
         retime_view(args.view)
     if args.what == "all":
