@@ -219,6 +219,12 @@ def _plane_margin(scene: Scene, frame: Frame) -> tuple[float, float]:
 
 
 def case_certainly_lit(r: Renderer, sizes: Sizes) -> Iterator[Row]:
+    yield from certainly_lit_rays(r, sizes)
+    yield from _map_acne(r, sizes)
+
+
+def certainly_lit_rays(r: Renderer, sizes: Sizes) -> Iterator[Row]:
+    """The case's rows from shadow rays: acne on the certainly-lit floor, the lit skip, the ulp margin."""
     w, h = sizes.lit
     worst_ratio, worst_ulps = np.inf, 0.0
     for shift in (0.0, 1e4):
@@ -249,7 +255,6 @@ def case_certainly_lit(r: Renderer, sizes: Sizes) -> Iterator[Row]:
     yield Row("1 certainly lit", "ulp push along n / G-buffer distance from the plane (least)",
               f"{worst_ratio:.1f} (G-buffer error up to {worst_ulps:.1f} ulps of max|p|)", "> 1",
               worst_ratio > 1.0)  # fmt: skip
-    yield from _map_acne(r, sizes)
 
 
 MAP_TECHNIQUES = ("map-hard", "map-pcf", "map-pcss")
@@ -404,6 +409,12 @@ CONTACT_ULP_GAP = 1e-4  # the ulp rule must be right down to this gap (x box siz
 
 
 def case_contact(r: Renderer, sizes: Sizes) -> Iterator[Row]:
+    yield from contact_rays(r, sizes)
+    yield from _contact_maps(r, sizes)
+
+
+def contact_rays(r: Renderer, sizes: Sizes) -> Iterator[Row]:
+    """The case's rows from shadow rays, for each origin rule."""
     for origin in ("ulp", "fixed"):
         right = []
         for gap in CONTACT_GAPS:
@@ -418,6 +429,9 @@ def case_contact(r: Renderer, sizes: Sizes) -> Iterator[Row]:
         yield Row("3 contact", f"smallest right gap, origin {origin}", f"{smallest:g}" if smallest else "none",
                   f"<= {CONTACT_ULP_GAP:g}" if required else "-",
                   (smallest is not None and smallest <= CONTACT_ULP_GAP) if required else None)  # fmt: skip
+
+
+def _contact_maps(r: Renderer, sizes: Sizes) -> Iterator[Row]:
     for shadows in MAP_TECHNIQUES:
         right = []
         for gap in CONTACT_GAPS:

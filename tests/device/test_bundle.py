@@ -231,8 +231,12 @@ def test_refused_where_it_cannot_run(renderer: Renderer) -> None:
 # ---- the stability suite's extreme scenes, with the same rows ----------------------------------
 
 
+# The stability cases' rows that shadow rays measure (their shadow-map rows trace none).
+RAY_ROWS = {"contact": st.contact_rays, "scale": st.case_scale, "certainly-lit": st.certainly_lit_rays}
+
+
 def _stability_rows(r: Renderer, case: str, monkeypatch: pytest.MonkeyPatch, traversal: str) -> list[st.Row]:
-    """The case's rows with every bvh frame of it traced by `traversal`."""
+    """The case's ray rows with every bvh frame of it traced by `traversal`."""
     plain = st.frame_config
 
     def with_traversal(*args: object, **kw: object) -> FrameConfig:
@@ -241,7 +245,7 @@ def _stability_rows(r: Renderer, case: str, monkeypatch: pytest.MonkeyPatch, tra
 
     monkeypatch.setattr(st, "frame_config", with_traversal)
     try:
-        return list(st.CASES[case](r, st.QUICK))
+        return list(RAY_ROWS[case](r, st.QUICK))
     finally:
         monkeypatch.setattr(st, "frame_config", plain)
 
