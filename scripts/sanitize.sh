@@ -24,7 +24,10 @@ cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHVK_SANITIZE=ON >/dev
 cmake --build "$BUILD" -j"$(nproc)" >/dev/null
 
 icd=$(ls /usr/share/vulkan/icd.d/lvp_icd*.json | head -1)
-export VK_DRIVER_FILES=$icd MESA_SHADER_CACHE_DISABLE=true
+export VK_DRIVER_FILES=$icd
+# A fresh shader cache for this run, shared by every process of it (tests/conftest.py says why).
+cache=$(mktemp -d)
+export MESA_SHADER_CACHE_DIR=$cache
 # malloc_context_size=3: an allocation's stack is its allocating frame and that frame's caller
 # only, so a suppression can never match through the Python frames above a call into our library.
 asan_common=malloc_context_size=3:strict_string_checks=1:detect_stack_use_after_return=1
@@ -36,7 +39,7 @@ keep_loaded=$PWD/$BUILD/libhvk_keep_loaded.so
 asan=$(g++ -print-file-name=libasan.so)  # first in the library list, as ASan requires
 
 log=$(mktemp)
-trap 'rm -f "$log"' EXIT
+trap 'rm -rf "$log" "$cache"' EXIT
 tracer_failed() {
   grep -q "LeakSanitizer has encountered a fatal error" "$log" && ! grep -q "ERROR: LeakSanitizer: detected memory leaks" "$log"
 }

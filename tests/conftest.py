@@ -9,8 +9,11 @@ device, `make sanitize` runs `-m sanitize`."""
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
 import subprocess
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -20,8 +23,14 @@ from support import Cli
 from hybrid_vk.native import Renderer
 from hybrid_vk.scene import Scene, thesis_scene
 
-# Pin lavapipe and keep its shader cache out of the results.
-os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
+# A fresh shader cache for this run, shared by its xdist workers and CLI children (they inherit the
+# variable): no test times anything, and lavapipe then compiles each pipeline variant once per run
+# instead of once per process and configuration (a CLI render's first frame: 15.4 s compiling,
+# 0.24 s from the cache). Fresh, so no run reads what another build cached; a caller's own
+# MESA_SHADER_CACHE_DIR or MESA_SHADER_CACHE_DISABLE is kept.
+if "MESA_SHADER_CACHE_DIR" not in os.environ and "MESA_SHADER_CACHE_DISABLE" not in os.environ:
+    os.environ["MESA_SHADER_CACHE_DIR"] = tempfile.mkdtemp(prefix="hybridvk-test-shader-cache-")
+    atexit.register(shutil.rmtree, os.environ["MESA_SHADER_CACHE_DIR"], ignore_errors=True)
 # Under `make sanitize` the CLI subprocesses run without LeakSanitizer (this process, whose
 # sanitizer read its options at start-up, keeps it): scripts/sanitize.sh says why.
 if "HYBRIDVK_CHILD_ASAN_OPTIONS" in os.environ:

@@ -31,8 +31,8 @@ MIN_PENUMBRA = 10 * (1 - MIN_SHADOW_MATCH)
 
 def cli_env(extra_env: dict[str, str] | None = None) -> dict[str, str]:
     """The CLI's environment in tests: the validation layer with synchronization validation (any
-    message fails the command) and no shader cache."""
-    return {**os.environ, "HYBRIDVK_VALIDATION": "2", "MESA_SHADER_CACHE_DISABLE": "true", **(extra_env or {})}
+    message fails the command), and the run's shader cache (tests/conftest.py)."""
+    return {**os.environ, "HYBRIDVK_VALIDATION": "2", **(extra_env or {})}
 
 
 class Cli:

@@ -132,7 +132,7 @@ def _script(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
     # whatever tree holds the script.
     root = str(Path(hybrid_vk.__file__).resolve().parents[1])
     pythonpath = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH", "")) if p)
-    env = dict(os.environ, HYBRIDVK_VALIDATION="2", MESA_SHADER_CACHE_DISABLE="true", PYTHONPATH=pythonpath)
+    env = dict(os.environ, HYBRIDVK_VALIDATION="2", PYTHONPATH=pythonpath)
     return subprocess.run([sys.executable, str(SCRIPT), *args], cwd=cwd, env=env, capture_output=True, text=True,
                           check=False, timeout=300)  # fmt: skip
 
