@@ -3,7 +3,7 @@ each written to results/ with the device, driver and commit columns.
 
     .venv/bin/python scripts/measure_denoise.py cost                      # results/denoise-cost.csv
     .venv/bin/python scripts/measure_denoise.py accuracy --view thesis-step4   # the tuned view
-    .venv/bin/python scripts/measure_denoise.py accuracy --view thesis-step6   # views not tuned on
+    .venv/bin/python scripts/measure_denoise.py accuracy --view thesis-step6 --samplers sobol   # views not tuned on
     .venv/bin/python scripts/measure_denoise.py accuracy --view cylinder
     .venv/bin/python scripts/measure_denoise.py summary                   # results/denoise-summary.{csv,md}
     .venv/bin/python scripts/measure_denoise.py all                       # the four above, in order
