@@ -104,6 +104,8 @@ Surface surface_at(ivec2 ip) {
     return s;
 }
 
+const uint NO_TRIANGLE = 0xffffffffu;  // no triangle index (trace's hit_tri before a hit)
+
 const uint PIXEL_CASTS = 0u;    // rays to cast
 const uint PIXEL_EMPTY = 1u;    // no surface, no rays: factor 0
 const uint PIXEL_BEHIND = 2u;   // the horizon skip: factor 1 with no rays
@@ -160,6 +162,12 @@ float cast_rays_bundled(uvec2 px, Surface q, bool casts, bool bundled, inout uin
                         inout Aux aux) {
     float blocked = 0.0;
     stopped = false;
+    // The occluder cache of a pixel whose bundle overflowed: the triangle that blocked its last
+    // blocked ray is tested first (Haines & Greenberg's shadow cache, 1986). Exact only where a
+    // hit the cache finds is one the walk would find too: any-hit rays with the watertight test,
+    // whose walk culls no box holding a triangle that test hits (BOX_FAR_SCALE, bvh.glsl).
+    const bool OCCLUDER_CACHE = ANY_HIT && INTERSECT == INTERSECT_WATERTIGHT;
+    uint occluder = NO_TRIANGLE;
     uint first;
     for (first = 0u; first < SPP;) {
         if (casts && ADAPTIVE > 0u && first == ADAPTIVE && (blocked == 0.0 || blocked == float(ADAPTIVE)))
@@ -191,7 +199,11 @@ float cast_rays_bundled(uvec2 px, Surface q, bool casts, bool bundled, inout uin
                 float tmax = 1.0;
                 uint hit;
                 if (((live >> j) & 1u) == 0u) continue;
-                bool blocks = trace_from(bundle_entry, r[j].o, r[j].d, ANY_HIT, true, tmax, hit, tests);
+                float t;
+                bool cached = OCCLUDER_CACHE && occluder != NO_TRIANGLE && hit_triangle(r[j], occluder, tmax, t);
+                if (COUNT_TESTS && OCCLUDER_CACHE && occluder != NO_TRIANGLE) tests++;
+                bool blocks = cached || trace_from(bundle_entry, r[j].o, r[j].d, ANY_HIT, true, tmax, hit, tests);
+                if (blocks && !cached) occluder = hit;
                 blocked += blocks ? 1.0 : 0.0;
                 aux_sample(aux, first + j, blocks, tmax * length(r[j].d));
             }
