@@ -193,12 +193,9 @@ def measure_accuracy(view: str, samplers: tuple[str, ...] = SAMPLERS) -> Path:
 
 
 def _config(scene: Scene, case: accuracy.Case) -> FrameConfig:
-    """The frame the sweep scored `case` with (accuracy.run_accuracy's options), at seed 1."""
-    base = accuracy.AccuracySpec(width=WIDTH, height=HEIGHT, spps=[case.spp], samplers=[case.sampler]).base
-    mu = base.denoise_mu if case.denoise == "none" else case.denoise_mu
-    options = replace(base, shadows="rays", spp=case.spp, sampler=case.sampler, adaptive=case.adaptive,
-                      denoise=case.denoise, denoise_mu=mu)  # fmt: skip
-    return frame_config(scene, WIDTH, HEIGHT, options)
+    """The frame the sweep scored `case` with, at its first seed."""
+    spec = accuracy.AccuracySpec(width=WIDTH, height=HEIGHT, spps=[case.spp], samplers=[case.sampler])
+    return frame_config(scene, WIDTH, HEIGHT, spec.case_options(case))
 
 
 def retime(r: Renderer, scene: Scene, rows: list[accuracy.AccuracyRow]) -> tuple[list[accuracy.AccuracyRow],

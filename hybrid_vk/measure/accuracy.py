@@ -84,6 +84,15 @@ class AccuracySpec:
     def accel(self) -> str:
         return self.base.accel
 
+    def case_options(self, case: Case) -> RayOptions:
+        """The options one case of the sweep renders with (every seed's, but the seed)."""
+        if case.shadows == "rays":
+            mu = self.base.denoise_mu if case.denoise == "none" else case.denoise_mu
+            return replace(self.base, shadows="rays", spp=case.spp, sampler=case.sampler, adaptive=case.adaptive,
+                           denoise=case.denoise, denoise_mu=mu)  # fmt: skip
+        return replace(self.base, shadows=case.shadows, adaptive=0, map_size=case.map_size, map_taps=case.map_taps,
+                       denoise="none")  # fmt: skip
+
 
 @dataclass(frozen=True)
 class Case:
@@ -293,13 +302,7 @@ def run_accuracy(
         estimates: list[F32] = []
         shadow_ms = map_ms = denoise_ms = np.array([math.nan])
         rays_cast, skipped = 0, "-"
-        if case.shadows == "rays":
-            mu = spec.base.denoise_mu if case.denoise == "none" else case.denoise_mu
-            options = replace(spec.base, shadows="rays", spp=case.spp, sampler=case.sampler, adaptive=case.adaptive,
-                              denoise=case.denoise, denoise_mu=mu)  # fmt: skip
-        else:
-            options = replace(spec.base, shadows=case.shadows, adaptive=0, map_size=case.map_size,
-                              map_taps=case.map_taps, denoise="none")  # fmt: skip
+        options = spec.case_options(case)
         first = spec.base.seed
         for seed in range(first, first + spec.seeds):
             cfg = frame_config(scene, spec.width, spec.height, options, seed=seed)
