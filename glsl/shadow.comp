@@ -200,8 +200,9 @@ float cast_rays_bundled(uvec2 px, Surface q, bool casts, bool bundled, inout uin
                 uint hit;
                 if (((live >> j) & 1u) == 0u) continue;
                 float t;
-                bool cached = OCCLUDER_CACHE && occluder != NO_TRIANGLE && hit_triangle(r[j], occluder, tmax, t);
-                if (COUNT_TESTS && OCCLUDER_CACHE && occluder != NO_TRIANGLE) tests++;
+                bool tries_cache = OCCLUDER_CACHE && occluder != NO_TRIANGLE;
+                if (COUNT_TESTS && tries_cache) tests++;
+                bool cached = tries_cache && hit_triangle(r[j], occluder, tmax, t);
                 bool blocks = cached || trace_from(bundle_entry, r[j].o, r[j].d, ANY_HIT, true, tmax, hit, tests);
                 if (blocks && !cached) occluder = hit;
                 blocked += blocks ? 1.0 : 0.0;
