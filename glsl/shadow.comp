@@ -157,8 +157,7 @@ float cast_rays(uvec2 px, Surface q, uint first, uint end, inout uint tests, out
 // The same samples of pixel px (all SPP, if `casts`), BUNDLE_CHUNK at a time (never across adaptive
 // sampling's first round): the blocked count. `bundled` (the same in every lane): against the
 // bundle's leaves, in uniform control flow (every lane of the subgroup calls this, with rays or
-// not); otherwise (any-hit) the subgroup walks the tree as a packet from the bundle's entry node
-// (packet_trace), or (closest hit) each ray walks it itself.
+// not); otherwise each ray walks the tree itself, from the bundle's entry node.
 float cast_rays_bundled(uvec2 px, Surface q, bool casts, bool bundled, inout uint tests, out bool stopped,
                         inout Aux aux) {
     float blocked = 0.0;
@@ -190,12 +189,8 @@ float cast_rays_bundled(uvec2 px, Surface q, bool casts, bool bundled, inout uin
         }
         // The list answers "any hit"; the nearest blocker (a denoiser's closest hits) needs each
         // ray's own walk, from the bundle's entry node as after an overflow: exact either way.
-        if (ANY_HIT) {
-            uint hits = bundled ? bundle_trace(r, live, true, tests) : 0u;
-            if (!bundled) {
-                hits = enclosure_hits(r, live, true, tests);
-                hits |= packet_trace(r, live & ~hits, bundle_entry, tests);
-            }
+        if (bundled && ANY_HIT) {
+            uint hits = bundle_trace(r, live, true, tests);
             blocked += float(bitCount(hits));
             for (uint j = 0u; j < BUNDLE_CHUNK; ++j)
                 if (((live >> j) & 1u) != 0u) aux_sample(aux, first + j, ((hits >> j) & 1u) != 0u, -1.0);

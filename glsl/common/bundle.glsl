@@ -214,37 +214,18 @@ bool bundle_collect(Shaft s) {
 // its triangles serves them all.
 const uint BUNDLE_CHUNK = SPP < 4u ? SPP : 4u;
 
-// The rays of `enter` (bits j of r) against triangles [first, first + count), read by the subgroup
-// together (uniform control flow): the bits of the blocked ones. Each stops at its first hit.
-uint leaf_hits(Ray r[BUNDLE_CHUNK], uint first, uint count, uint enter, inout uint tests) {
-    uint blocked = 0u;
-    uint i, end = first + count;
-    for (i = first; i < end; ++i) {
-        // lanes 0-2 read the triangle's three corners in one fetch, as bvh_node_subgroup
-        vec4 corner = vec4(tri_corner(3u * i + gl_SubgroupInvocationID % 3u), 0.0);
-        vec3 v0 = subgroupBroadcast(corner, 0u).xyz, v1 = subgroupBroadcast(corner, 1u).xyz;
-        vec3 v2 = subgroupBroadcast(corner, 2u).xyz;
-        for (uint j = 0u; j < BUNDLE_CHUNK; ++j) {
-            float t;
-            if (((enter >> j) & 1u) == 0u) continue;
-            if (COUNT_TESTS) tests++;
-            if (hit_corners(r[j], v0, v1, v2, 1.0, t)) {
-                enter &= ~(1u << j);
-                blocked |= 1u << j;
-            }
-        }
-    }
-    if (COUNT_TESTS && i < end) g_truncated = true;
-    return blocked;
-}
-
-// The rays of `live` against the enclosure's triangles that are not skipped (trace_from): the
-// bits of the blocked ones.
-uint enclosure_hits(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uint tests) {
+// Shadow segments r[j].o + t r[j].d, t in (0, 1), for the bits j of `live`, against the enclosure
+// (unless skipped) and the listed leaves: the bits of the blocked ones. Each ray gets the tests
+// trace() (accel_bvh.glsl) gives it on the leaves its own walk reaches, and stops at its first hit.
+// Called in uniform control flow (a lane without rays passes live = 0): the loops are the same in
+// every lane, so a triangle is read by the subgroup together.
+uint bundle_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uint tests) {
     uint blocked = 0u;
     uint skipped = skip_enclosure ? frame.counts.y : 0u;
     uint enclosure = frame.counts.z - min(skipped, frame.counts.z);
+    vec3 inv_d[BUNDLE_CHUNK];
     for (uint j = 0u; j < BUNDLE_CHUNK; ++j) {
+        inv_d[j] = slab_inverse(r[j].d);
         float tmax = 1.0;
         uint hit;
         bool found = false;
@@ -252,18 +233,6 @@ uint enclosure_hits(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout u
             test_range(r[j], skipped, enclosure, true, tmax, hit, found, tests))
             blocked |= 1u << j;
     }
-    return blocked;
-}
-
-// Shadow segments r[j].o + t r[j].d, t in (0, 1), for the bits j of `live`, against the enclosure
-// (unless skipped) and the listed leaves: the bits of the blocked ones. Each ray gets the tests
-// trace() (accel_bvh.glsl) gives it on the leaves its own walk reaches, and stops at its first hit.
-// Called in uniform control flow (a lane without rays passes live = 0): the loops are the same in
-// every lane, so a triangle is read by the subgroup together.
-uint bundle_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uint tests) {
-    uint blocked = enclosure_hits(r, live, skip_enclosure, tests);
-    vec3 inv_d[BUNDLE_CHUNK];
-    for (uint j = 0u; j < BUNDLE_CHUNK; ++j) inv_d[j] = slab_inverse(r[j].d);
     live &= ~blocked;
     uint c, hit_c = 0xffffffffu;
     for (c = 0u; c < bundle_count; ++c) {
@@ -276,10 +245,25 @@ uint bundle_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uin
                 enter |= 1u << j;
         if (COUNT_TESTS) g_box_tests += bitCount(live);
         if (!subgroupAny(enter != 0u)) continue;
-        uint first = floatBitsToUint(lo.w) & ~HVK_BVH_LEAF_BIT;
-        uint hits = leaf_hits(r, first, floatBitsToUint(hi.w), enter, tests);
-        if (hits != 0u) hit_c = min(hit_c, c);
-        blocked |= hits;
+        uint first = floatBitsToUint(lo.w) & ~HVK_BVH_LEAF_BIT, end = first + floatBitsToUint(hi.w);
+        uint i;
+        for (i = first; i < end; ++i) {
+            // lanes 0-2 read the triangle's three corners in one fetch, as bvh_node_subgroup
+            vec4 corner = vec4(tri_corner(3u * i + gl_SubgroupInvocationID % 3u), 0.0);
+            vec3 v0 = subgroupBroadcast(corner, 0u).xyz, v1 = subgroupBroadcast(corner, 1u).xyz;
+            vec3 v2 = subgroupBroadcast(corner, 2u).xyz;
+            for (uint j = 0u; j < BUNDLE_CHUNK; ++j) {
+                float t;
+                if (((enter >> j) & 1u) == 0u) continue;
+                if (COUNT_TESTS) tests++;
+                if (hit_corners(r[j], v0, v1, v2, 1.0, t)) {
+                    enter &= ~(1u << j);
+                    blocked |= 1u << j;
+                    hit_c = min(hit_c, c);
+                }
+            }
+        }
+        if (COUNT_TESTS && i < end) g_truncated = true;
         live &= ~blocked;
     }
     if (COUNT_TESTS && c < bundle_count && !subgroupAll(live == 0u)) g_truncated = true;
@@ -292,103 +276,6 @@ uint bundle_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uin
         bundle_words[0] = bundle_words[hot];
         bundle_words[hot] = front;
     }
-    return blocked;
-}
-
-// Below this many lanes entering a child, the packet hands that subtree to ray_walks. The
-// measured values (2, 4, 8 of lavapipe's 8 lanes) are in results/bundle-packet-ab.csv.
-#ifndef PACKET_MIN_LANES_DEF
-#define PACKET_MIN_LANES_DEF 4u
-#endif
-const uint PACKET_MIN_LANES = PACKET_MIN_LANES_DEF;
-
-// The rays of `enter` each walk the tree below `node` alone: the bits of the blocked ones.
-uint ray_walks(Ray r[BUNDLE_CHUNK], uint enter, uint node, inout uint tests) {
-    uint blocked = 0u;
-    for (uint j = 0u; j < BUNDLE_CHUNK; ++j) {
-        float tmax = 1.0;
-        uint hit = 0xffffffffu;
-        if (((enter >> j) & 1u) != 0u && trace_bvh(r[j], node, true, tmax, hit, tests)) blocked |= 1u << j;
-    }
-    return blocked;
-}
-
-// The same segments against the tree below node `start`, walked once by the whole subgroup (Wald,
-// Boulos & Shirley 2007, "Ray tracing deformable scenes using dynamic bounding volume
-// hierarchies": a packet of rays through a BVH, every node read once for the packet): a node's
-// two child boxes are tested by every live ray of every lane, and the packet goes down into a
-// child that any of them enters. At a leaf, the rays that enter its box test its triangles. The
-// bits of the blocked ones. Exact, by the argument at the top: a ray tests a leaf's triangles
-// exactly when its slab test enters the leaf's box, as in its own walk (boxes nest, so it enters
-// every ancestor's too and the packet reaches the leaf). No capacity, so it never overflows;
-// the price is that a lane tests its rays at every node any ray of the packet enters.
-uint packet_trace(Ray r[BUNDLE_CHUNK], uint live, uint start, inout uint tests) {
-    if (frame.dims.w == frame.counts.z) return 0u;  // nothing but the enclosure: no tree
-    uint blocked = 0u;
-    vec3 inv_d[BUNDLE_CHUNK];
-    for (uint j = 0u; j < BUNDLE_CHUNK; ++j) inv_d[j] = slab_inverse(r[j].d);
-    uint stack[HVK_BVH_STACK];
-    uint sp = 0u, node = start;
-    bool exhausted = false;
-    while (!subgroupAll(live == 0u)) {
-        BvhNodePair n = bvh_node_subgroup(node);
-        uint in_l = 0u, in_r = 0u;
-        float tl = BVH_MISS, tr = BVH_MISS;
-        for (uint j = 0u; j < BUNDLE_CHUNK; ++j) {
-            if (((live >> j) & 1u) == 0u) continue;
-            float el = box_entry(r[j].o, inv_d[j], n.lmin, n.lmax, 1.0);
-            float er = box_entry(r[j].o, inv_d[j], n.rmin, n.rmax, 1.0);
-            if (el < BVH_MISS) in_l |= 1u << j;
-            if (er < BVH_MISS) in_r |= 1u << j;
-            tl = min(tl, el);
-            tr = min(tr, er);
-        }
-        if (COUNT_TESTS) g_box_tests += 2u * bitCount(live);
-        bool leaf_l = (n.lref & HVK_BVH_LEAF_BIT) != 0u, leaf_r = (n.rref & HVK_BVH_LEAF_BIT) != 0u;
-        bool visit_l = subgroupAny(in_l != 0u), visit_r = subgroupAny(in_r != 0u);
-        if (visit_l && leaf_l) {
-            blocked |= leaf_hits(r, n.lref & ~HVK_BVH_LEAF_BIT, n.lcount, in_l, tests);
-            live &= ~blocked;
-            in_r &= ~blocked;
-            visit_l = false;
-        }
-        if (visit_r && leaf_r) {
-            blocked |= leaf_hits(r, n.rref & ~HVK_BVH_LEAF_BIT, n.rcount, in_r, tests);
-            live &= ~blocked;
-            visit_r = false;
-        }
-        // A subtree that few lanes enter is walked by each of their rays alone (from that child,
-        // as trace_bvh from the bundle's entry): the packet would drag every lane through it.
-        if (visit_l && subgroupBallotBitCount(subgroupBallot(in_l != 0u)) < PACKET_MIN_LANES) {
-            blocked |= ray_walks(r, in_l, n.lref, tests);
-            live &= ~blocked;
-            in_r &= ~blocked;
-            visit_l = false;
-            visit_r = subgroupAny(in_r != 0u);
-        }
-        if (visit_r && subgroupBallotBitCount(subgroupBallot(in_r != 0u)) < PACKET_MIN_LANES) {
-            blocked |= ray_walks(r, in_r, n.rref, tests);
-            live &= ~blocked;
-            visit_r = false;
-        }
-        if (visit_l && visit_r) {
-            // the child some ray enters first, first: any-hit rays stop sooner
-            bool left_first = subgroupMin(tl) <= subgroupMin(tr);
-            stack[sp++] = left_first ? n.rref : n.lref;
-            node = left_first ? n.lref : n.rref;
-        } else if (visit_l) {
-            node = n.lref;
-        } else if (visit_r) {
-            node = n.rref;
-        } else {
-            if (sp == 0u) {
-                exhausted = true;
-                break;
-            }
-            node = stack[--sp];
-        }
-    }
-    if (COUNT_TESTS && !exhausted && !subgroupAll(live == 0u)) g_truncated = true;  // see ranges.glsl
     return blocked;
 }
 #endif
