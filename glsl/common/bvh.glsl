@@ -7,9 +7,6 @@
 // queries: rays (leaves tested as soon as their box is hit; of two interior children the nearer
 // is visited first and the other pushed) and the certainly-lit cone (cone.glsl).
 // The stack depth is guaranteed by the builder (native/bvh.hpp kBvhMaxDepth = HVK_BVH_STACK).
-#extension GL_KHR_shader_subgroup_basic : require
-#extension GL_KHR_shader_subgroup_vote : require  // bvh_any_hit
-#extension GL_KHR_shader_subgroup_ballot : require
 #include "frame.glsl"
 #include "ranges.glsl"
 #include "cone.glsl"
@@ -125,77 +122,6 @@ vec3 slab_inverse(vec3 d) {
     return 1.0 / safe_d;
 }
 
-const uint WALK_NONE = 0xffffffffu;
-
-// The any-hit segment query of bvh_walk with its leaves postponed (Aila & Laine 2009,
-// "Understanding the efficiency of ray traversal on GPUs", while-while with postponed leaves): a
-// lane that reaches a leaf holds it until at least half the active lanes of the subgroup hold one
-// (Aila & Laine wait for all; that variant measured slower still, docs/results.md), and they test
-// their leaves together. lavapipe runs the subgroup as one SIMD vector: testing a leaf as
-// soon as it is reached runs the triangle loop for the whole vector each time any one lane is at
-// a leaf. The leaves and boxes each ray tests are bvh_walk's, in another order; any-hit answers do
-// not depend on the order. A second visited leaf waits on the stack (counts[] holds its size),
-// so a pair still pushes at most one entry and HVK_BVH_STACK still bounds the depth.
-bool bvh_any_hit(uint start, Ray r, vec3 inv_d, inout float tmax, inout uint hit_tri, inout bool found,
-                 inout uint tests, out bool exhausted) {
-    uint stack[HVK_BVH_STACK], counts[HVK_BVH_STACK];
-    uint sp = 0u, node = start, leaf = WALK_NONE, leaf_count = 0u;
-    exhausted = false;
-    while (true) {
-        if (leaf == WALK_NONE && node == WALK_NONE) {
-            if (sp == 0u) {
-                exhausted = true;
-                break;
-            }
-            --sp;
-            if ((stack[sp] & HVK_BVH_LEAF_BIT) != 0u) {
-                leaf = stack[sp];
-                leaf_count = counts[sp];
-            } else {
-                node = stack[sp];
-            }
-        }
-        if (leaf == WALK_NONE) {
-            BvhNodePair n = bvh_node(node);
-            if (COUNT_TESTS) g_box_tests += 2u;
-            float tl = box_entry(r.o, inv_d, n.lmin, n.lmax, tmax);
-            float tr = box_entry(r.o, inv_d, n.rmin, n.rmax, tmax);
-            bool visit_l = tl < BVH_MISS, visit_r = tr < BVH_MISS;
-            node = WALK_NONE;
-            if (visit_l && (n.lref & HVK_BVH_LEAF_BIT) != 0u) {
-                leaf = n.lref;
-                leaf_count = n.lcount;
-                visit_l = false;
-            }
-            if (visit_r && (n.rref & HVK_BVH_LEAF_BIT) != 0u) {
-                if (leaf == WALK_NONE) {
-                    leaf = n.rref;
-                    leaf_count = n.rcount;
-                } else {
-                    stack[sp] = n.rref;
-                    counts[sp++] = n.rcount;
-                }
-                visit_r = false;
-            }
-            if (visit_l && visit_r) {
-                bool left_first = tl <= tr;
-                stack[sp++] = left_first ? n.rref : n.lref;
-                node = left_first ? n.lref : n.rref;
-            } else if (visit_l) {
-                node = n.lref;
-            } else if (visit_r) {
-                node = n.rref;
-            }
-        }
-        bool all_hold = 2u * subgroupBallotBitCount(subgroupBallot(leaf != WALK_NONE)) >= subgroupBallotBitCount(subgroupBallot(true));
-        if (leaf != WALK_NONE && all_hold) {
-            if (test_range(r, leaf & ~HVK_BVH_LEAF_BIT, leaf_count, true, tmax, hit_tri, found, tests)) return true;
-            leaf = WALK_NONE;
-        }
-    }
-    return false;
-}
-
 // The ray against the tree below node `start`: the root (0), or a node below which the caller knows
 // every leaf the ray can enter to lie (bundle.glsl's entry node; boxes nest, bvh.cpp).
 bool trace_bvh(Ray r, uint start, bool any_hit, inout float tmax, inout uint hit_tri, inout uint tests) {
@@ -203,9 +129,7 @@ bool trace_bvh(Ray r, uint start, bool any_hit, inout float tmax, inout uint hit
     vec3 inv_d = slab_inverse(r.d);
     bool found = false, exhausted;
     LightCone unused;
-    if (any_hit ? bvh_any_hit(start, r, inv_d, tmax, hit_tri, found, tests, exhausted)
-                : bvh_walk(BVH_QUERY_RAY, start, r, inv_d, unused, any_hit, tmax, hit_tri, found, tests, exhausted))
-        return true;
+    if (bvh_walk(BVH_QUERY_RAY, start, r, inv_d, unused, any_hit, tmax, hit_tri, found, tests, exhausted)) return true;
     if (COUNT_TESTS && !exhausted) g_truncated = true;  // see ranges.glsl
     return found;
 }
