@@ -104,8 +104,6 @@ Surface surface_at(ivec2 ip) {
     return s;
 }
 
-const uint NO_TRIANGLE = 0xffffffffu;  // no triangle index (trace's hit_tri before a hit)
-
 const uint PIXEL_CASTS = 0u;    // rays to cast
 const uint PIXEL_EMPTY = 1u;    // no surface, no rays: factor 0
 const uint PIXEL_BEHIND = 2u;   // the horizon skip: factor 1 with no rays

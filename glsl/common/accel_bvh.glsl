@@ -14,7 +14,7 @@ const bool ACCEL_HAS_BOUNDS = true;
 bool trace_from(uint start, vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri,
                 inout uint tests) {
     bool found = false;
-    hit_tri = 0xffffffffu;
+    hit_tri = NO_TRIANGLE;
     Ray r = make_ray(o, d);
     uint skipped = skip_enclosure ? frame.counts.y : 0u;
     // The BVH holds everything but the enclosure, whose few large faces would only bloat its

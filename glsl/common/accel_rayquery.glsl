@@ -16,7 +16,7 @@ const bool ACCEL_HAS_BOUNDS = false;  // nothing to test a cone against: the hos
 
 bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri, inout uint tests) {
     bool found = false;
-    hit_tri = 0xffffffffu;
+    hit_tri = NO_TRIANGLE;
     Ray r = make_ray(o, d);
     uint skipped = skip_enclosure ? frame.counts.y : 0u;
     if (test_range(r, skipped, frame.counts.z - min(skipped, frame.counts.z), any_hit, tmax, hit_tri, found, tests))

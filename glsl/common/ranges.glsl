@@ -10,6 +10,8 @@ bool g_truncated = false;
 // The counting variant's bounding-volume tests of the rays: BVH slab tests, or object spheres.
 uint g_box_tests = 0u;
 
+const uint NO_TRIANGLE = 0xffffffffu;  // a hit_tri that names no triangle: nothing hit yet
+
 // Tests the `count` triangles from `first`; returns true when an any-hit query may stop.
 bool test_range(Ray r, uint first, uint count, bool any_hit, inout float tmax, inout uint hit_tri,
                 inout bool found, inout uint tests) {
