@@ -78,7 +78,7 @@ endforeach()
 option(HVK_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
 add_library(hybridvk SHARED
-  native/accel_structure.cpp native/api.cpp native/binding_table.cpp native/buffers.cpp native/bvh.cpp native/bvh_cache.cpp
+  native/accel_structure.cpp native/api.cpp native/binding_table.cpp native/buffers.cpp native/bvh.cpp native/bvh_cache.cpp native/bvh_thread.cpp
   native/backfaces.cpp native/camera.cpp native/check.cpp native/config.cpp native/context.cpp native/enclosure.cpp
   native/frame.cpp native/loop_probe.cpp native/pass.cpp native/pass_composite.cpp native/pass_denoise.cpp
   native/pass_primary.cpp

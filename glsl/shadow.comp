@@ -201,7 +201,7 @@ float cast_rays_bundled(uvec2 px, Surface q, bool casts, bool bundled, inout uin
                 bool tries_cache = OCCLUDER_CACHE && occluder != NO_TRIANGLE;
                 if (COUNT_TESTS && tries_cache) tests++;
                 bool cached = tries_cache && hit_triangle(r[j], occluder, tmax, t);
-                bool blocks = cached || trace_from(bundle_entry, r[j].o, r[j].d, ANY_HIT, true, tmax, hit, tests);
+                bool blocks = cached || trace_from(bundle_entry, bundle_thread_entry, r[j].o, r[j].d, ANY_HIT, true, tmax, hit, tests);
                 if (blocks && !cached) occluder = hit;
                 blocked += blocks ? 1.0 : 0.0;
                 aux_sample(aux, first + j, blocks, tmax * length(r[j].d));

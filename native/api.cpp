@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "bvh.hpp"
+#include "bvh_thread.hpp"
 #include "check.hpp"
 #include "context.hpp"
 #include "hybridvk.h"
@@ -132,6 +133,25 @@ int hvk_bvh_build(const float* positions, uint32_t count, float* nodes, uint32_t
             std::memcpy(nodes, bvh.nodes.data(), bvh.nodes.size() * sizeof(hvk::BvhNode));
         }
         if (order != nullptr) std::memcpy(order, bvh.order.data(), bvh.order.size() * sizeof(uint32_t));
+    });
+}
+
+int hvk_bvh_thread(float* nodes, uint32_t node_count, const float* light, float* entries, uint32_t capacity,
+                   uint32_t* entry_count) {
+    return guarded([&] {
+        need(nodes, "nodes");
+        need(light, "light");
+        need(entry_count, "entry_count");
+        std::vector<hvk::BvhNode> tree(node_count);
+        std::memcpy(tree.data(), nodes, tree.size() * sizeof(hvk::BvhNode));
+        const std::vector<hvk::BvhThreadEntry> threaded = hvk::thread_bvh(tree, {light[0], light[1], light[2]});
+        *entry_count = uint32_t(threaded.size());
+        if (entries == nullptr) return;
+        if (capacity < threaded.size())
+            hvk::fail(HVK_ERROR_INVALID_ARGUMENT, "entry capacity " + std::to_string(capacity) + " < " +
+                                                      std::to_string(threaded.size()) + " entries");
+        std::memcpy(entries, threaded.data(), threaded.size() * sizeof(hvk::BvhThreadEntry));
+        std::memcpy(nodes, tree.data(), tree.size() * sizeof(hvk::BvhNode));
     });
 }
 

@@ -367,8 +367,13 @@ Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t 
         BvhNode& out = bvh.nodes[device_index[n]];
         const BuildNode& node = b.nodes[n];
         if (node.count > 0 || count == 0) {  // the root is a leaf: its sibling is an empty leaf
-            child(node, out.left_min, out.left_max, n);
             const float origin[3] = {0, 0, 0};
+            if (count > 0) {
+                child(node, out.left_min, out.left_max, n);
+            } else {  // no triangles: both are
+                out.left_min = padded(origin, 0, 0, kBvhLeafBit);
+                out.left_max = padded(origin, 0, 0, 0);
+            }
             out.right_min = padded(origin, 0, 0, kBvhLeafBit);
             out.right_max = padded(origin, 0, 0, 0);
             bvh.stats.leaves++;

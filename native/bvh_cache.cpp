@@ -2,6 +2,8 @@
 
 #include <cstring>
 
+#include "bvh_thread.hpp"
+
 namespace hvk {
 
 namespace {
@@ -59,11 +61,6 @@ void ensure_bvh(const Context& ctx, BvhCache& cache, SceneBuffers& s) {
         ids.push_back(t);
     }
     auto buffers = std::make_unique<SceneBuffers::BvhBuffers>();
-    buffers->nodes =
-        make_uploaded_buffer(ctx, bvh.nodes.data(), bvh.nodes.size() * sizeof(BvhNode),
-                             VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
-    buffers->node_texels = make_texel_view(ctx, buffers->nodes);
-    buffers->node_texels_whole = texel_view_whole(ctx, buffers->nodes);
     buffers->triangles =
         make_uploaded_buffer(ctx, ordered.data(), ordered.size() * sizeof(ShadowTriangle),
                              VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
@@ -74,7 +71,28 @@ void ensure_bvh(const Context& ctx, BvhCache& cache, SceneBuffers& s) {
     buffers->host_ids = std::move(ids);
     buffers->stats = bvh.stats;
     buffers->reused = reused;
+    buffers->host = std::move(cached);
     s.bvh = std::move(buffers);
+}
+
+void ensure_bvh_nodes(const Context& ctx, SceneBuffers& s, const std::array<float, 3>& light) {
+    SceneBuffers::BvhBuffers& b = *s.bvh;
+    if (b.threaded && b.threaded_light == light) return;
+    // The nodes, then the threaded entries: one buffer, one binding (layouts.hpp BvhThreadEntry).
+    std::vector<BvhNode> nodes = b.host->nodes;
+    const std::vector<BvhThreadEntry> threaded = thread_bvh(nodes, light);
+    std::vector<Vec4> texels;
+    texels.reserve(4 * nodes.size() + 2 * threaded.size());
+    for (const BvhNode& n : nodes) texels.insert(texels.end(), {n.left_min, n.left_max, n.right_min, n.right_max});
+    for (const BvhThreadEntry& e : threaded) texels.insert(texels.end(), {e.min, e.max});
+    b.node_texels = {};
+    b.nodes = make_uploaded_buffer(ctx, texels.data(), texels.size() * sizeof(Vec4),
+                                   VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
+    b.node_texels = make_texel_view(ctx, b.nodes);
+    b.node_texels_whole = texel_view_whole(ctx, b.nodes);
+    b.stats.bytes = b.host->stats.bytes + threaded.size() * sizeof(BvhThreadEntry);
+    b.threaded_light = light;
+    b.threaded = true;
 }
 
 }  // namespace hvk

@@ -2,6 +2,7 @@
 // by content hash for the renderer's last few scenes, so uploading the same geometry again (a
 // sweep that revisits a scene, a user re-rendering) skips the build.
 #pragma once
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <utility>
@@ -24,7 +25,10 @@ class BvhCache {
     std::vector<std::pair<uint64_t, std::shared_ptr<const Bvh>>> entries_;  // most recent last
 };
 
-// Builds (or takes from the cache) the scene's BVH and uploads it, once per scene.
+// Builds (or takes from the cache) the scene's BVH and uploads its triangles and ids, once per scene.
 void ensure_bvh(const Context& ctx, BvhCache& cache, SceneBuffers& scene);
+
+// Uploads the BVH's nodes, threaded for `light` (bvh_thread.hpp), unless they already are.
+void ensure_bvh_nodes(const Context& ctx, SceneBuffers& scene, const std::array<float, 3>& light);
 
 }  // namespace hvk

@@ -48,7 +48,9 @@ FrameParams frame_params(const hvk_config& c, const SceneBuffers& scene, bool sk
     p.light = {c.light_center[0], c.light_center[1], c.light_center[2], c.light_radius};
     p.shading = {c.ambient, c.diffuse, c.specular, c.shininess};
     p.dims = {c.width, c.height, c.seed, scene.triangle_count};
-    p.counts = {scene.object_count, skip_enclosure ? scene.enclosure_triangles : 0, scene.enclosure_triangles, 0};
+    const uint32_t thread_root = scene.bvh ? 4 * scene.bvh->stats.nodes : 0;  // layouts.hpp BvhThreadEntry
+    p.counts = {scene.object_count, skip_enclosure ? scene.enclosure_triangles : 0, scene.enclosure_triangles,
+                thread_root};
     p.ray = {c.shadow_offset, scene.ulp_origin_offset, scene.ulp_origin_threshold, 0};
     if (map != nullptr) p.map = {1.0f / map->far, float(c.map_size), map->nearest, c.map_bias};
     return p;

@@ -23,7 +23,8 @@ struct FrameParams {
     Vec4 light;    // centre, radius
     Vec4 shading;  // ambient, diffuse, specular, shininess
     UVec4 dims;    // width, height, seed, triangle count
-    UVec4 counts;  // object count, enclosure triangles skipped by shadow rays, enclosure triangles
+    UVec4 counts;  // object count, enclosure triangles skipped by shadow rays, enclosure triangles, threaded BVH root
+                   // texel
     Vec4 ray;      // shadow-ray origin: fixed offset; ulp rule's absolute offset and its threshold
     Vec4 map;      // shadow map (0 with rays): 1 / far, face size in texels, nearest blocker distance, bias
 };
@@ -54,11 +55,23 @@ static_assert(sizeof(Object) == 32 && offsetof(Object, range) == 16, "Object mus
 // read whose address differs per lane is a scalar loop, a texel fetch is not (measured:
 // docs/decisions.md, "BVH nodes through a texel buffer").
 //   left_min.xyz / left_max.xyz: left child's box; left_min.w: its reference (uint bits: node
-//   index, or HVK_BVH_LEAF_BIT | first triangle); left_max.w: its leaf triangle count. Same for right.
+//   index, or HVK_BVH_LEAF_BIT | first triangle); left_max.w: its leaf triangle count, or for an
+//   interior child the texel of its BvhThreadEntry. Same for right.
 struct BvhNode {
     Vec4 left_min, left_max, right_min, right_max;
 };
 static_assert(sizeof(BvhNode) == 64, "BvhNode is 4 vec4 in bvh.glsl");
+
+// The same tree threaded for order-free walks (Smits 1998, "Efficiency issues for ray tracing":
+// skip pointers), one box per entry in depth-first order behind the BvhNodes in the same buffer.
+// A walk that enters an interior box goes on to the next entry (its first child), one that misses
+// it jumps to its skip texel (past its subtree); after a leaf it goes on to the next entry.
+//   min.xyz / max.xyz: the box, with the same bits as in its parent's BvhNode; min.w: the skip
+//   texel (interior), or HVK_BVH_LEAF_BIT | first triangle (leaf); max.w: the leaf triangle count.
+struct BvhThreadEntry {
+    Vec4 min, max;
+};
+static_assert(sizeof(BvhThreadEntry) == 32, "BvhThreadEntry is 2 vec4 in bvh.glsl");
 
 struct TriShading {  // 32 bytes
     Vec4 normal, albedo;

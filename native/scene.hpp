@@ -50,7 +50,10 @@ struct SceneBuffers {
         UniqueBufferView node_texels, triangle_texels;
         bool node_texels_whole = false, triangle_texels_whole = false;
         BvhStats stats;
-        bool reused = false;  // taken from the renderer's cache rather than built for this scene
+        bool reused = false;                    // taken from the renderer's cache rather than built for this scene
+        std::shared_ptr<const Bvh> host;        // the built tree, threaded again for another light
+        std::array<float, 3> threaded_light{};  // the light `nodes` are threaded for (bvh_thread.hpp)
+        bool threaded = false;
     };
     std::unique_ptr<BvhBuffers> bvh;                // bvh_cache.hpp ensure_bvh
     std::unique_ptr<RayQueryStructures> ray_query;  // accel_structure.hpp ensure_ray_query

@@ -10,8 +10,8 @@
 
 const bool ACCEL_HAS_BOUNDS = true;
 
-// trace() (accel.glsl) with the tree walked from node `start` (see trace_bvh).
-bool trace_from(uint start, vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri,
+// trace() (accel.glsl) with the tree walked from node `start`, entry `thread_start` (see trace_bvh).
+bool trace_from(uint start, uint thread_start, vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri,
                 inout uint tests) {
     bool found = false;
     hit_tri = NO_TRIANGLE;
@@ -21,11 +21,11 @@ bool trace_from(uint start, vec3 o, vec3 d, bool any_hit, bool skip_enclosure, i
     // boxes; they are tested here, when they are not skipped.
     if (test_range(r, skipped, frame.counts.z - min(skipped, frame.counts.z), any_hit, tmax, hit_tri, found, tests))
         return true;
-    return trace_bvh(r, start, any_hit, tmax, hit_tri, tests) || found;
+    return trace_bvh(r, start, thread_start, any_hit, tmax, hit_tri, tests) || found;
 }
 
 bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri, inout uint tests) {
-    return trace_from(0u, o, d, any_hit, skip_enclosure, tmax, hit_tri, tests);
+    return trace_from(0u, frame.counts.w, o, d, any_hit, skip_enclosure, tmax, hit_tri, tests);
 }
 
 bool geometry_misses_cone(LightCone k) {

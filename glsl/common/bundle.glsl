@@ -86,6 +86,7 @@ uint g_shaft_tests = 0u;  // counting variant: the walk's box-shaft tests
 // leaf only if the ray enters its box, and every such box meets the shaft (see above), so the
 // walk from the entry tests the same leaves.
 uint bundle_entry = 0u;
+uint bundle_thread_entry = 0u;  // the entry's threaded entry (bvh.glsl bvh_thread_walk)
 
 // Called by every lane of the subgroup (uniform control flow), at least one of them with rays;
 // [lo, hi] is the box of the lane's casting origins (empty: lo > hi). The normals are a choice:
@@ -163,6 +164,7 @@ BvhNodePair bvh_node_subgroup(uint node) {
 bool bundle_collect(Shaft s) {
     bundle_count = 0u;
     bundle_entry = 0u;
+    bundle_thread_entry = frame.counts.w;
     if (gl_SubgroupSize < 8u) return false;  // the list needs 8 lanes (bundle_words)
     if (frame.dims.w == frame.counts.z) return true;  // nothing but the enclosure: no tree
     uint stack[HVK_BVH_STACK];
@@ -177,9 +179,10 @@ bool bundle_collect(Shaft s) {
         bool visit_r = (!leaf_r || n.rcount > 0u) && box_meets_shaft(n.rmin, n.rmax, s);
         // Down from the root, while the walk goes on in one interior child only, every leaf that
         // meets the shaft lies below that child: it becomes the entry.
-        if (!settled && visit_l != visit_r && !(visit_l ? leaf_l : leaf_r))
+        if (!settled && visit_l != visit_r && !(visit_l ? leaf_l : leaf_r)) {
             bundle_entry = visit_l ? n.lref : n.rref;
-        else
+            bundle_thread_entry = visit_l ? n.lcount : n.rcount;  // an interior child's count: its entry
+        } else
             settled = true;
         if (visit_l && leaf_l) {
             if (bundle_count == BUNDLE_CAPACITY) return false;

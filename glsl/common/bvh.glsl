@@ -3,9 +3,11 @@
 // BVH traversal (--accel bvh). Node layout: native/layouts.hpp BvhNode, 4 vec4 per node:
 //   [0] left child box min, w = reference    [1] left box max, w = leaf triangle count
 //   [2] right child box min, w = reference   [3] right box max, w = leaf triangle count
-// A reference is a node index, or HVK_BVH_LEAF_BIT | first triangle. One walk serves both
-// queries: rays (leaves tested as soon as their box is hit; of two interior children the nearer
-// is visited first and the other pushed) and the certainly-lit cone (cone.glsl).
+// A reference is a node index, or HVK_BVH_LEAF_BIT | first triangle; an interior child's count
+// field holds its threaded entry's texel. The stack walk serves closest-hit rays (leaves tested as
+// soon as their box is hit; of two interior children the nearer is visited first and the other
+// pushed) and the certainly-lit cone (cone.glsl); any-hit rays walk the threaded entries behind the
+// nodes (bvh_thread_walk, native/bvh_thread.hpp).
 // The stack depth is guaranteed by the builder (native/bvh.hpp kBvhMaxDepth = HVK_BVH_STACK).
 #include "frame.glsl"
 #include "ranges.glsl"
@@ -114,6 +116,34 @@ bool bvh_walk(const uint query, uint start, Ray r, vec3 inv_d, LightCone k, bool
     return false;
 }
 
+// The any-hit walk, order-free and without a stack (Smits 1998, skip pointers; native/layouts.hpp
+// BvhThreadEntry): from the threaded entry at texel `start` (frame.counts.w: the root) through its
+// subtree. One box per step, the next entry where it is entered or a leaf, its skip where it is
+// missed. The slab test and boxes are the pair walk's, so it tests the same leaves.
+bool bvh_thread_walk(uint start, Ray r, vec3 inv_d, inout float tmax, inout uint hit_tri, inout bool found,
+                     inout uint tests, out bool exhausted) {
+    uint ref = floatBitsToUint(bvh_texel(start).w);
+    uint end = (ref & HVK_BVH_LEAF_BIT) != 0u ? start + 2u : ref;
+    uint t = start;
+    exhausted = false;
+    while (true) {
+        vec4 lo = bvh_texel(t), hi = bvh_texel(t + 1u);
+        if (COUNT_TESTS) g_box_tests++;
+        bool enter = box_entry(r.o, inv_d, lo.xyz, hi.xyz, tmax) < BVH_MISS;
+        ref = floatBitsToUint(lo.w);
+        bool leaf = (ref & HVK_BVH_LEAF_BIT) != 0u;
+        if (enter && leaf &&
+            test_range(r, ref & ~HVK_BVH_LEAF_BIT, floatBitsToUint(hi.w), true, tmax, hit_tri, found, tests))
+            return true;
+        t = enter || leaf ? t + 2u : ref;
+        if (t >= end) {
+            exhausted = true;
+            break;
+        }
+    }
+    return false;
+}
+
 // The slab test's reciprocal direction. A zero direction component would give 0 * inf = NaN in
 // the slab test when the origin lies on a slab; a tiny one of the same sign gives the same answer
 // without the NaN.
@@ -122,14 +152,18 @@ vec3 slab_inverse(vec3 d) {
     return 1.0 / safe_d;
 }
 
-// The ray against the tree below node `start`: the root (0), or a node below which the caller knows
-// every leaf the ray can enter to lie (bundle.glsl's entry node; boxes nest, bvh.cpp).
-bool trace_bvh(Ray r, uint start, bool any_hit, inout float tmax, inout uint hit_tri, inout uint tests) {
+// The ray against the tree below node `start` (threaded: the entry at texel `thread_start`): the
+// root (0, frame.counts.w), or a node below which the caller knows every leaf the ray can enter to
+// lie (bundle.glsl's entry node; boxes nest, bvh.cpp). Any-hit rays take the threaded walk.
+bool trace_bvh(Ray r, uint start, uint thread_start, bool any_hit, inout float tmax, inout uint hit_tri,
+               inout uint tests) {
     if (frame.dims.w == frame.counts.z) return false;  // nothing but the enclosure: no tree
     vec3 inv_d = slab_inverse(r.d);
     bool found = false, exhausted;
     LightCone unused;
-    if (bvh_walk(BVH_QUERY_RAY, start, r, inv_d, unused, any_hit, tmax, hit_tri, found, tests, exhausted)) return true;
+    if (any_hit ? bvh_thread_walk(thread_start, r, inv_d, tmax, hit_tri, found, tests, exhausted)
+                : bvh_walk(BVH_QUERY_RAY, start, r, inv_d, unused, any_hit, tmax, hit_tri, found, tests, exhausted))
+        return true;
     if (COUNT_TESTS && !exhausted) g_truncated = true;  // see ranges.glsl
     return found;
 }

@@ -14,7 +14,8 @@ struct FrameParams {
     vec4 shading;       // x ambient, y diffuse, z specular weight, w shininess
     uvec4 dims;         // x width, y height, z seed, w triangle count
     uvec4 counts;       // x object count, y enclosure triangles skipped by shadow rays (0: none),
-                        // z enclosure triangles (the first z triangles; BVH mode tests them apart)
+                        // z enclosure triangles (the first z triangles; BVH mode tests them apart),
+                        // w the BVH's threaded root entry: its texel (native/layouts.hpp BvhThreadEntry)
     vec4 ray;           // shadow-ray origin (origin.glsl): x fixed offset along the normal (world
                         // units); ulp rule: y absolute offset below |coordinate| z
     vec4 map;           // shadow map (native/shadow_map.hpp; 0 with rays): x 1 / far (the map stores
