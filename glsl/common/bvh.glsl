@@ -154,14 +154,15 @@ vec3 slab_inverse(vec3 d) {
 
 // The ray against the tree below node `start` (threaded: the entry at texel `thread_start`): the
 // root (0, frame.counts.w), or a node below which the caller knows every leaf the ray can enter to
-// lie (bundle.glsl's entry node; boxes nest, bvh.cpp). Any-hit rays take the threaded walk.
+// lie (bundle.glsl's entry node; boxes nest, bvh.cpp). Any-hit rays take the threaded walk unless
+// ANY_HIT_WALK asks for the stack.
 bool trace_bvh(Ray r, uint start, uint thread_start, bool any_hit, inout float tmax, inout uint hit_tri,
                inout uint tests) {
     if (frame.dims.w == frame.counts.z) return false;  // nothing but the enclosure: no tree
     vec3 inv_d = slab_inverse(r.d);
     bool found = false, exhausted;
     LightCone unused;
-    if (any_hit ? bvh_thread_walk(thread_start, r, inv_d, tmax, hit_tri, found, tests, exhausted)
+    if (any_hit && ANY_HIT_WALK == HVK_WALK_THREADED ? bvh_thread_walk(thread_start, r, inv_d, tmax, hit_tri, found, tests, exhausted)
                 : bvh_walk(BVH_QUERY_RAY, start, r, inv_d, unused, any_hit, tmax, hit_tri, found, tests, exhausted))
         return true;
     if (COUNT_TESTS && !exhausted) g_truncated = true;  // see ranges.glsl

@@ -82,6 +82,11 @@
 #define HVK_BUNDLE_BOUND_KDOP 1u    /* 8 fixed, the cube's corner directions (a 14-DOP with the box) */
 #define HVK_BUNDLE_BOUND_COUNT 2u
 
+/* hvk_config.any_hit_walk: how --accel bvh's any-hit rays walk the tree (glsl/common/bvh.glsl). */
+#define HVK_WALK_THREADED 0u /* the threaded entries, skip pointers, no stack (native/bvh_thread.hpp) */
+#define HVK_WALK_STACK 1u    /* the nodes with a stack, the nearer child first (as closest-hit rays do) */
+#define HVK_WALK_COUNT 2u
+
 /* hvk_config.skips: work skips, each leaving the frame unchanged where its condition holds (the
  * first three the shadow factor, backfaces the G-buffer). */
 #define HVK_SKIP_ENCLOSURE 1u /* shadow rays ignore the scene's convex enclosure (the room) */
@@ -154,6 +159,7 @@
 #define HVK_SPEC_BUNDLE_CAPACITY 20
 #define HVK_SPEC_BUNDLE_ROWS 21
 #define HVK_SPEC_BUNDLE_BOUND 22
+#define HVK_SPEC_ANY_HIT_WALK 23
 
 /* The counting shadow pass's word per pixel: the low bits count triangle tests. */
 #define HVK_COUNT_TESTS_MASK 0x1fffffffu
