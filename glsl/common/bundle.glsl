@@ -281,4 +281,72 @@ uint bundle_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uin
     }
     return blocked;
 }
+
+// An overflowed bundle's rays r[j], bits j of `live` (any-hit, t in (0, 1)), each walking the
+// threaded tree from the bundle's entry: the bits of the blocked ones. A lane walks its rays in one
+// loop, taking its next ray as soon as one ends, so the subgroup waits once for the lane whose rays
+// together take longest instead of once per ray for that ray's slowest lane (the idea of Aila &
+// Laine 2009's persistent threads, within a lane: stackless, a ray's state is its texel). Each ray
+// gets trace_from's tests in trace_from's order: the enclosure (unless skipped), then the walk; and
+// first, the occluder cache's triangle (`occluder`, updated as cast_rays_bundled does).
+uint bundle_fallback_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, bool occluder_cache,
+                           inout uint occluder, inout uint tests) {
+    uint blocked = 0u;
+    if (live == 0u) return 0u;
+    uint skipped = skip_enclosure ? frame.counts.y : 0u;
+    uint enclosure = frame.counts.z - min(skipped, frame.counts.z);
+    bool tree = frame.dims.w != frame.counts.z;  // anything but the enclosure
+    uint start = bundle_thread_entry;
+    uint ref = tree ? floatBitsToUint(bvh_texel(start).w) : 0u;
+    uint end = (ref & HVK_BVH_LEAF_BIT) != 0u ? start + 2u : ref;
+    uint j = findLSB(live), t = start;
+    Ray ray = r[j];
+    vec3 inv_d = slab_inverse(ray.d);
+    bool starts = true;  // ray j has not been tested yet
+    while (true) {
+        bool ends = false;
+        if (starts) {
+            starts = false;
+            float tmax = 1.0, th;
+            uint hit = NO_TRIANGLE;
+            bool found = false;
+            bool tries_cache = occluder_cache && occluder != NO_TRIANGLE;
+            if (COUNT_TESTS && tries_cache) tests++;
+            ends = tries_cache && hit_triangle(ray, occluder, tmax, th);
+            if (!ends && test_range(ray, skipped, enclosure, true, tmax, hit, found, tests)) {
+                ends = true;
+                occluder = hit;
+            }
+            if (ends) blocked |= 1u << j;
+            ends = ends || !tree;
+        } else {
+            vec4 lo = bvh_texel(t), hi = bvh_texel(t + 1u);
+            if (COUNT_TESTS) g_box_tests++;
+            bool enter = box_entry(ray.o, inv_d, lo.xyz, hi.xyz, 1.0) < BVH_MISS;
+            uint e = floatBitsToUint(lo.w);
+            bool leaf = (e & HVK_BVH_LEAF_BIT) != 0u;
+            float tmax = 1.0;
+            uint hit = NO_TRIANGLE;
+            bool found = false;
+            if (enter && leaf &&
+                test_range(ray, e & ~HVK_BVH_LEAF_BIT, floatBitsToUint(hi.w), true, tmax, hit, found, tests)) {
+                blocked |= 1u << j;
+                occluder = hit;
+                ends = true;
+            }
+            t = enter || leaf ? t + 2u : e;
+            ends = ends || t >= end;
+        }
+        if (ends) {  // the next ray, if any
+            live &= ~(1u << j);
+            if (live == 0u) break;
+            j = findLSB(live);
+            t = start;
+            ray = r[j];
+            inv_d = slab_inverse(ray.d);
+            starts = true;
+        }
+    }
+    return blocked;
+}
 #endif
