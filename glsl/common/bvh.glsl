@@ -98,7 +98,7 @@ bool bvh_walk(const uint query, uint start, Ray r, vec3 inv_d, LightCone k, bool
             visit_r = false;
         }
         if (visit_l && visit_r) {
-            bool left_first = any_hit && ANY_HIT_WALK == HVK_WALK_STACK_FAR ? tl > tr : tl <= tr;
+            bool left_first = tl <= tr;
             stack[sp++] = left_first ? n.rref : n.lref;
             node = left_first ? n.lref : n.rref;
         } else if (visit_l) {
@@ -162,7 +162,7 @@ bool trace_bvh(Ray r, uint start, uint thread_start, bool any_hit, inout float t
     vec3 inv_d = slab_inverse(r.d);
     bool found = false, exhausted;
     LightCone unused;
-    if (any_hit && (ANY_HIT_WALK == HVK_WALK_THREADED || ANY_HIT_WALK == HVK_WALK_THREADED_EACH) ? bvh_thread_walk(thread_start, r, inv_d, tmax, hit_tri, found, tests, exhausted)
+    if (any_hit && ANY_HIT_WALK == HVK_WALK_THREADED ? bvh_thread_walk(thread_start, r, inv_d, tmax, hit_tri, found, tests, exhausted)
                 : bvh_walk(BVH_QUERY_RAY, start, r, inv_d, unused, any_hit, tmax, hit_tri, found, tests, exhausted))
         return true;
     if (COUNT_TESTS && !exhausted) g_truncated = true;  // see ranges.glsl
