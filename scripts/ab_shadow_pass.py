@@ -42,12 +42,14 @@ COLUMNS = ["device", "driver", "width", "height", "step", "triangles", "accel", 
 
 
 def parse_value(field: str, text: str) -> object:
-    """A field's value as FrameConfig holds it: WxH pairs become tuples, integers ints; skips are
-    written enclosure+horizon (or none)."""
+    """A field's value as FrameConfig holds it: WxH pairs become tuples, integers ints, points
+    written x:y:z float triples (light_center=-2.5:3:0.5); skips are written enclosure+horizon (or none)."""
     if field == "skips":
         return tuple(s for s in text.split("+") if s and s != "none")
     if field == "sample_lanes":
         return text == "true"
+    if ":" in text:
+        return tuple(float(v) for v in text.split(":"))
     default = FrameConfig.__dataclass_fields__[field].default if field in FrameConfig.__dataclass_fields__ else None
     if isinstance(default, tuple) or ("x" in text and text.replace("x", "").isdigit()):
         return tuple(int(v) for v in text.split("x"))
