@@ -56,7 +56,8 @@ static_assert(sizeof(Object) == 32 && offsetof(Object, range) == 16, "Object mus
 // docs/decisions.md, "BVH nodes through a texel buffer").
 //   left_min.xyz / left_max.xyz: left child's box; left_min.w: its reference (uint bits: node
 //   index, or HVK_BVH_LEAF_BIT | first triangle); left_max.w: its leaf triangle count, or for an
-//   interior child the texel of its BvhThreadEntry. Same for right.
+//   interior child the texel of its BvhThreadEntry (0 as built; written when threaded, bvh_thread.hpp).
+//   Same for right.
 struct BvhNode {
     Vec4 left_min, left_max, right_min, right_max;
 };
