@@ -174,9 +174,9 @@ struct Builder {
         const BuildNode node = out[ni];
         if (node.count <= 2) return false;
         const Split s = find_split(node);
-        // SAH with traversal cost 1 and intersection cost 1, relative to the node's area.
+        // SAH with intersection cost 1, relative to the node's area (kSahTraversalCost: bvh.hpp).
         const float parent_area = node.box.area();
-        const float split_cost = parent_area > 0 ? 1.0f + s.cost / parent_area : kInf;
+        const float split_cost = parent_area > 0 ? kSahTraversalCost + s.cost / parent_area : kInf;
         uint32_t mid;
         BuildNode l, r;
         if (s.axis >= 0 && (split_cost < float(node.count) || node.count > kBvhMaxLeaf)) {

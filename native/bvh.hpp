@@ -14,7 +14,12 @@ namespace hvk {
 // Deepest tree the device traversal's fixed stack can walk: each level pushes at most one
 // node, so a tree of depth <= kBvhMaxDepth never overflows it. The builder refuses deeper trees.
 constexpr uint32_t kBvhMaxDepth = HVK_BVH_STACK;
-constexpr uint32_t kBvhMaxLeaf = 8;                 // SAH may stop splitting up to this size, never beyond
+constexpr uint32_t kBvhMaxLeaf = 8;  // SAH may stop splitting up to this size, never beyond
+// The SAH's cost of a traversal step against a triangle test's 1. On lavapipe a step of the walk
+// costs more than a triangle test: 2 gave 0.91x, 0.93x, 1.02x the shadow pass of 1 at thesis steps 5,
+// 7, 10 (fewer, fuller leaves: box tests per ray 12.1 -> 11.2 at step 5, 31.5 -> 29.5 at step 10;
+// docs/decisions.md, "The BVH's SAH traversal cost").
+constexpr float kSahTraversalCost = 2.0f;
 constexpr uint32_t kBvhLeafBit = HVK_BVH_LEAF_BIT;  // marks a child reference as a leaf (see BvhNode)
 
 struct BvhStats {
