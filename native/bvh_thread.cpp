@@ -4,6 +4,7 @@
 #include <cstring>
 #include <string>
 
+#include "bvh.hpp"
 #include "check.hpp"
 #include "hvk_constants.h"
 
@@ -30,40 +31,45 @@ struct Threader {
     const std::array<float, 3>& light;
     uint32_t base;  // texel of entry 0: behind the nodes
     std::vector<BvhThreadEntry> out;
+    std::vector<bool> reached;  // by node: each is one parent's child, once
 
     uint32_t texel(size_t entry) const { return base + 2 * uint32_t(entry); }
 
     // Node n's children, nearer the light first (an empty leaf, the root leaf's sibling, left out).
-    void children(uint32_t n) {
+    void children(uint32_t n, uint32_t depth) {
         BvhNode& node = nodes[n];
         const bool left_first =
             distance2(node.left_min, node.left_max, light) <= distance2(node.right_min, node.right_max, light);
-        child(n, left_first ? node.left_min : node.right_min, left_first ? node.left_max : node.right_max);
-        child(n, left_first ? node.right_min : node.left_min, left_first ? node.right_max : node.left_max);
+        child(n, depth, left_first ? node.left_min : node.right_min, left_first ? node.left_max : node.right_max);
+        child(n, depth, left_first ? node.right_min : node.left_min, left_first ? node.right_max : node.left_max);
     }
 
     // The entry of one child slot and, for an interior child, its subtree; its skip, the texel
     // behind the subtree, once that is written (recursion depth <= kBvhMaxDepth).
-    void child(uint32_t parent, const Vec4& lo, Vec4& hi) {
+    void child(uint32_t parent, uint32_t depth, const Vec4& lo, Vec4& hi) {
         if (is_empty_leaf(lo, hi)) return;
         const size_t entry = out.size();
         out.push_back({lo, hi});
         if (is_leaf(lo)) return;
         set_bits(out[entry].max.w, 0);
         set_bits(hi.w, texel(entry));
-        // The builder numbers children after their parent; holding to that bounds the recursion.
+        // What the builder guarantees, checked for nodes handed in through hvk_bvh_thread: children
+        // numbered after their parent, each node one parent's, no deeper than the walks' stack.
         const uint32_t n = bits(lo.w);
-        if (n <= parent || n >= nodes.size())
-            fail(HVK_ERROR_INVALID_ARGUMENT,
-                 "BVH node " + std::to_string(parent) + " names child " + std::to_string(n) + ", not a later node");
-        children(n);
+        if (n <= parent || n >= nodes.size() || reached[n])
+            fail(HVK_ERROR_INVALID_ARGUMENT, "BVH node " + std::to_string(parent) + " names child " +
+                                                 std::to_string(n) + ", not a later node of its own");
+        if (depth + 1 > kBvhMaxDepth)
+            fail(HVK_ERROR_INVALID_ARGUMENT, "BVH deeper than " + std::to_string(kBvhMaxDepth) + " levels");
+        reached[n] = true;
+        children(n, depth + 1);
         set_bits(out[entry].min.w, texel(out.size()));
     }
 };
 }  // namespace
 
 std::vector<BvhThreadEntry> thread_bvh(std::vector<BvhNode>& nodes, const std::array<float, 3>& light) {
-    Threader t{nodes, light, 4 * uint32_t(nodes.size()), {}};
+    Threader t{nodes, light, 4 * uint32_t(nodes.size()), {}, std::vector<bool>(nodes.size(), false)};
     if (nodes.empty()) return {};
     // The root entry: the box of the root's children (a conservative bound of every leaf below).
     const BvhNode& root = nodes[0];
@@ -81,7 +87,7 @@ std::vector<BvhThreadEntry> thread_bvh(std::vector<BvhNode>& nodes, const std::a
     set_bits(r.min.w, 0);
     set_bits(r.max.w, 0);
     t.out.push_back(r);
-    t.children(0);
+    t.children(0, 1);
     set_bits(t.out[0].min.w, t.texel(t.out.size()));
     return std::move(t.out);
 }

@@ -159,3 +159,23 @@ def test_threading_refuses_a_cycle() -> None:
     bits[n, 2 * side, 3] = n  # a node that names itself
     with pytest.raises(NativeError, match="names child"):
         thread_bvh(nodes, LIGHT_CENTER)
+
+
+def test_threading_refuses_a_shared_child_and_a_chain_too_deep() -> None:
+    nodes = build_bvh(thesis_scene(3).triangles()).nodes.copy()
+    bits = nodes.view(np.uint32)
+    interior = [(n, s) for n in range(len(nodes)) for s in (0, 1) if not bits[n, 2 * s, 3] & LEAF]
+    (a, sa), (b, sb) = interior[0], interior[1]
+    shared = nodes.copy()
+    shared.view(np.uint32)[b, 2 * sb, 3] = bits[a, 2 * sa, 3]  # two slots name one node
+    with pytest.raises(NativeError, match="not a later node of its own"):
+        thread_bvh(shared, LIGHT_CENTER)
+    # A chain of 100 nodes, each the left child of the one before: deeper than any walk's stack.
+    chain = np.zeros((100, 4, 4), dtype=np.float32)
+    cb = chain.view(np.uint32)
+    chain[:, 0, :3], chain[:, 1, :3], chain[:, 2, :3], chain[:, 3, :3] = -1, 1, -1, 1
+    cb[:, 0, 3] = np.arange(1, 101)
+    cb[-1, 0, 3], cb[:, 1, 3] = LEAF, 1  # the last one's left child a leaf of one triangle
+    cb[:, 2, 3], cb[:, 3, 3] = LEAF, 0  # every right child an empty leaf
+    with pytest.raises(NativeError, match="deeper than"):
+        thread_bvh(chain, LIGHT_CENTER)
