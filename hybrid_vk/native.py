@@ -521,9 +521,10 @@ class SceneStats:
 
 @dataclass(frozen=True)
 class BvhArrays:
-    """A BVH as the device gets it: nodes (N, 4, 4) float32 in the BvhNode layout, the same bits
-    as uint32 (child references and counts live in the w lanes), and the leaf order: each distinct
-    triangle once (exact duplicates of a lower-numbered triangle are left out)."""
+    """A BVH as the builder makes it: nodes (N, 4, 4) float32 in the BvhNode layout, the same bits
+    as uint32 (child references and counts live in the w lanes; thread_bvh gives the nodes and
+    threaded entries the device gets for a light), and the leaf order: each distinct triangle once
+    (exact duplicates of a lower-numbered triangle are left out)."""
 
     nodes: npt.NDArray[np.float32]
     node_bits: npt.NDArray[np.uint32]

@@ -16,7 +16,7 @@ namespace hvk {
 constexpr uint32_t kBvhMaxDepth = HVK_BVH_STACK;
 constexpr uint32_t kBvhMaxLeaf = 8;  // SAH may stop splitting up to this size, never beyond
 // The SAH's cost of a traversal step against a triangle test's 1. On lavapipe a step of the walk
-// costs more than a triangle test: 2 gave 0.91x, 0.93x, 1.02x the shadow pass of 1 at thesis steps 5,
+// costs more than a triangle test: 2 gave 0.92x, 0.92x, 1.01x the shadow pass of 1 at thesis steps 5,
 // 7, 10 (fewer, fuller leaves: box tests per ray 12.1 -> 11.2 at step 5, 31.5 -> 29.5 at step 10;
 // docs/decisions.md, "The BVH's SAH traversal cost").
 constexpr float kSahTraversalCost = 2.0f;
@@ -28,7 +28,7 @@ struct BvhStats {
     uint32_t leaves = 0;
     uint32_t depth = 0;       // root = 1
     uint32_t duplicates = 0;  // exact copies of another input triangle, left out of the leaves
-    uint64_t bytes = 0;       // device bytes: nodes + reordered triangles + ids
+    uint64_t bytes = 0;       // device bytes: nodes + reordered triangles + ids (threaded entries: bvh_cache.cpp)
 };
 
 struct Bvh {

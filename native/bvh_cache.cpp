@@ -70,6 +70,7 @@ void ensure_bvh(const Context& ctx, BvhCache& cache, SceneBuffers& s) {
         make_uploaded_buffer(ctx, ids.data(), ids.size() * sizeof(uint32_t), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     buffers->host_ids = std::move(ids);
     buffers->stats = bvh.stats;
+    buffers->stats.bytes -= bvh.nodes.size() * sizeof(BvhNode);  // the nodes come with ensure_bvh_nodes
     buffers->reused = reused;
     buffers->host = std::move(cached);
     s.bvh = std::move(buffers);
@@ -78,6 +79,7 @@ void ensure_bvh(const Context& ctx, BvhCache& cache, SceneBuffers& s) {
 void ensure_bvh_nodes(const Context& ctx, SceneBuffers& s, const std::array<float, 3>& light) {
     SceneBuffers::BvhBuffers& b = *s.bvh;
     if (b.threaded && b.threaded_light == light) return;
+    b.threaded = false;  // until the new buffer and its view exist (a failed upload leaves none bound)
     // The nodes, then the threaded entries: one buffer, one binding (layouts.hpp BvhThreadEntry).
     std::vector<BvhNode> nodes = b.host->nodes;
     const std::vector<BvhThreadEntry> threaded = thread_bvh(nodes, light);
@@ -90,7 +92,7 @@ void ensure_bvh_nodes(const Context& ctx, SceneBuffers& s, const std::array<floa
                                    VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
     b.node_texels = make_texel_view(ctx, b.nodes);
     b.node_texels_whole = texel_view_whole(ctx, b.nodes);
-    b.stats.bytes = b.host->stats.bytes + threaded.size() * sizeof(BvhThreadEntry);
+    b.stats.bytes = b.host->stats.bytes - nodes.size() * sizeof(BvhNode) + texels.size() * sizeof(Vec4);
     b.threaded_light = light;
     b.threaded = true;
 }

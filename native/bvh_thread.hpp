@@ -12,8 +12,8 @@ namespace hvk {
 
 // Entries depth first from a root entry whose box bounds the root's children, every box with the
 // bits of its copy in `nodes`. Of two children, the one whose box centre lies nearer `light` is
-// walked first: an any-hit walk stops at its first blocker, and measured on the thesis room (bvh
-// -threaded-ab.csv) that child holds one more often. Writes each interior child's entry texel into
+// walked first: an any-hit walk stops at its first blocker, and counted on the thesis room
+// (results/bvh-thread-order-counts.csv) that child holds one more often. Writes each interior child's entry texel into
 // its max.w in `nodes` (where bundle traversal reads its entry). Empty for a tree without triangles.
 std::vector<BvhThreadEntry> thread_bvh(std::vector<BvhNode>& nodes, const std::array<float, 3>& light);
 

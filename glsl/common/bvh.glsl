@@ -25,7 +25,7 @@ vec4 bvh_texel(uint i) { return NODE_FETCH == HVK_FETCH_TEXEL ? texelFetch(bvh_t
 struct BvhNodePair {
     vec3 lmin, lmax, rmin, rmax;  // the two child boxes
     uint lref, rref;              // node index, or HVK_BVH_LEAF_BIT | first triangle
-    uint lcount, rcount;          // leaf triangle counts
+    uint lcount, rcount;          // leaf triangle counts; an interior child's: its threaded entry's texel
 };
 
 BvhNodePair bvh_node(uint node) {

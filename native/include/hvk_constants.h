@@ -5,7 +5,7 @@
 #define HVK_CONSTANTS_H
 
 /* Bumped whenever a struct of hybridvk.h or a value here changes meaning; checked at load. */
-#define HVK_ABI_VERSION 7
+#define HVK_ABI_VERSION 8
 
 /* Status codes of every hvk_* call. */
 #define HVK_OK 0

@@ -175,9 +175,10 @@ HVK_API int hvk_set_scene(hvk_context* ctx, const float* positions, const float*
 HVK_API int hvk_scene_stats_get(hvk_context* ctx, hvk_scene_stats* out);
 HVK_API int hvk_bvh_build(const float* positions, uint32_t count, float* nodes, uint32_t node_capacity, uint32_t* order,
                           hvk_bvh_info* info);
-/* Threads built nodes (node_count, 4, 4) for the light at light[0..3) in place, as a configuration
- * does (the any-hit walk's order; each interior child's max.w gets its entry's texel), and writes
- * the threaded entries (entry_count, 2, 4) into entries[0 .. capacity) when entries is not NULL. */
+/* Threads built nodes (node_count, 4, 4) for the light at light[0..3) as a configuration does (the
+ * any-hit walk's order): entry_count gets the number of entries; when entries is not NULL, the
+ * entries (entry_count, 2, 4) go to entries[0 .. capacity) and the nodes are rewritten in place
+ * with each interior child's max.w its entry's texel. */
 HVK_API int hvk_bvh_thread(float* nodes, uint32_t node_count, const float* light, float* entries, uint32_t capacity,
                            uint32_t* entry_count);
 /* The checks hvk_configure makes before it allocates anything (input ranges, the device's limits,
