@@ -308,7 +308,6 @@ uint bundle_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uin
 // (the boxes nest, the slab test is monotone), so while it is live no entry above that leaf is
 // skipped, and it tests the leaf's triangles exactly when its own walk would: where it enters the
 // leaf's box. Returns the bits of the blocked rays; called in uniform control flow.
-const uint PACKET_SPLIT = 4u;  // HVK_OVERFLOW_HYBRID: split when under 1 in PACKET_SPLIT live rays enter a box
 uint packet_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uint tests) {
     uint blocked = enclosure_trace(r, live, skip_enclosure, tests);
     live &= ~blocked;
@@ -316,8 +315,9 @@ uint packet_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uin
     vec3 inv_d[BUNDLE_CHUNK];
     for (uint j = 0u; j < BUNDLE_CHUNK; ++j) inv_d[j] = slab_inverse(r[j].d);
     uint t = bundle_thread_entry;
-    uint end = bvh_thread_end(t), ref;
-    bool done = false, split = false;
+    uint ref = floatBitsToUint(bvh_texel(t).w);
+    uint end = (ref & HVK_BVH_LEAF_BIT) != 0u ? t + 2u : ref;
+    bool done = false;
     while (true) {
         if (subgroupAll(live == 0u)) {
             done = true;
@@ -332,11 +332,6 @@ uint packet_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uin
                 enter |= 1u << j;
         if (COUNT_TESTS) g_box_tests += bitCount(live);
         bool entered = subgroupAny(enter != 0u);
-        if (BUNDLE_OVERFLOW == HVK_OVERFLOW_HYBRID && entered &&
-            PACKET_SPLIT * subgroupAdd(bitCount(enter)) < subgroupAdd(bitCount(live))) {
-            split = true;
-            break;
-        }
         ref = floatBitsToUint(lo.w);
         bool leaf = (ref & HVK_BVH_LEAF_BIT) != 0u;
         if (entered && leaf) {
@@ -348,24 +343,6 @@ uint packet_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uin
         if (t >= end) {
             done = true;
             break;
-        }
-    }
-    // Split: each live ray walks on alone from the entry the packet stopped at, up to the end of
-    // the packet's walk (Benthin et al. 2012 switch packets to single rays where they diverge).
-    // Exact: the threaded order visits a subtree's entries after its own, so from t on a ray's
-    // walk meets every leaf after t whose box it enters, and the packet has tested it on each one
-    // before t.
-    if (split) {
-        done = true;
-        for (uint j = 0u; j < BUNDLE_CHUNK; ++j) {
-            if (((live >> j) & 1u) == 0u) continue;
-            float tmax = 1.0;
-            uint hit;
-            bool found = false, exhausted;
-            if (bvh_thread_walk(t, end, r[j], inv_d[j], tmax, hit, found, tests, exhausted))
-                blocked |= 1u << j;
-            else if (!exhausted)
-                done = false;
         }
     }
     if (COUNT_TESTS && !done) g_truncated = true;  // see ranges.glsl

@@ -120,17 +120,10 @@ bool bvh_walk(const uint query, uint start, Ray r, vec3 inv_d, LightCone k, bool
 // BvhThreadEntry): from the threaded entry at texel `start` (frame.counts.w: the root) through its
 // subtree. One box per step, the next entry where it is entered or a leaf, its skip where it is
 // missed. The slab test and boxes are the pair walk's, so it tests the same leaves.
-// The texel after the subtree of the threaded entry at texel `start`: where its walk ends.
-uint bvh_thread_end(uint start) {
-    uint ref = floatBitsToUint(bvh_texel(start).w);
-    return (ref & HVK_BVH_LEAF_BIT) != 0u ? start + 2u : ref;
-}
-
-// From entry `start` up to texel `end`: a subtree's walk (end = bvh_thread_end(start)), or the rest
-// of one begun elsewhere (bundle.glsl packet_trace).
-bool bvh_thread_walk(uint start, uint end, Ray r, vec3 inv_d, inout float tmax, inout uint hit_tri, inout bool found,
+bool bvh_thread_walk(uint start, Ray r, vec3 inv_d, inout float tmax, inout uint hit_tri, inout bool found,
                      inout uint tests, out bool exhausted) {
-    uint ref;
+    uint ref = floatBitsToUint(bvh_texel(start).w);
+    uint end = (ref & HVK_BVH_LEAF_BIT) != 0u ? start + 2u : ref;
     uint t = start;
     exhausted = false;
     while (true) {
@@ -169,7 +162,7 @@ bool trace_bvh(Ray r, uint start, uint thread_start, bool any_hit, inout float t
     vec3 inv_d = slab_inverse(r.d);
     bool found = false, exhausted;
     LightCone unused;
-    if (any_hit && ANY_HIT_WALK == HVK_WALK_THREADED ? bvh_thread_walk(thread_start, bvh_thread_end(thread_start), r, inv_d, tmax, hit_tri, found, tests, exhausted)
+    if (any_hit && ANY_HIT_WALK == HVK_WALK_THREADED ? bvh_thread_walk(thread_start, r, inv_d, tmax, hit_tri, found, tests, exhausted)
                 : bvh_walk(BVH_QUERY_RAY, start, r, inv_d, unused, any_hit, tmax, hit_tri, found, tests, exhausted))
         return true;
     if (COUNT_TESTS && !exhausted) g_truncated = true;  // see ranges.glsl

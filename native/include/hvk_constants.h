@@ -90,8 +90,7 @@
 /* hvk_config.bundle_overflow: how the rays of a bundle whose leaves overflow its list walk the tree. */
 #define HVK_OVERFLOW_RAYS 0u   /* each ray its own walk (any_hit_walk), from the bundle's entry node */
 #define HVK_OVERFLOW_PACKET 1u /* the subgroup's rays walk the threaded entries together, one box a step */
-#define HVK_OVERFLOW_HYBRID 2u /* as a packet until few of its rays enter a box, then each ray on alone */
-#define HVK_OVERFLOW_COUNT 3u
+#define HVK_OVERFLOW_COUNT 2u
 
 /* hvk_config.skips: work skips, each leaving the frame unchanged where its condition holds (the
  * first three the shadow factor, backfaces the G-buffer). */
