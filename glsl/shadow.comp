@@ -185,11 +185,10 @@ float cast_rays_bundled(uvec2 px, Surface q, bool casts, bool bundled, inout uin
             }
             live |= 1u << j;
         }
-        // The list answers "any hit", and so does the packet walk of an overflowed bundle; the
-        // nearest blocker (a denoiser's closest hits) needs each ray's own walk, from the bundle's
-        // entry node as after an overflow: exact either way.
-        if (ANY_HIT && (bundled || BUNDLE_OVERFLOW == HVK_OVERFLOW_PACKET)) {
-            uint hits = bundled ? bundle_trace(r, live, true, tests) : packet_trace(r, live, true, tests);
+        // The list answers "any hit"; the nearest blocker (a denoiser's closest hits) needs each
+        // ray's own walk, from the bundle's entry node as after an overflow: exact either way.
+        if (bundled && ANY_HIT) {
+            uint hits = bundle_trace(r, live, true, tests);
             blocked += float(bitCount(hits));
             for (uint j = 0u; j < BUNDLE_CHUNK; ++j)
                 if (((live >> j) & 1u) != 0u) aux_sample(aux, first + j, ((hits >> j) & 1u) != 0u, -1.0);

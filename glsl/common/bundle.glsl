@@ -217,13 +217,18 @@ bool bundle_collect(Shaft s) {
 // its triangles serves them all.
 const uint BUNDLE_CHUNK = SPP < 4u ? SPP : 4u;
 
-// The enclosure's triangles (unless skipped) against the segments of the bits j of `live`: the
-// bits of the blocked ones. The tree holds everything else (accel_bvh.glsl).
-uint enclosure_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uint tests) {
+// Shadow segments r[j].o + t r[j].d, t in (0, 1), for the bits j of `live`, against the enclosure
+// (unless skipped) and the listed leaves: the bits of the blocked ones. Each ray gets the tests
+// trace() (accel_bvh.glsl) gives it on the leaves its own walk reaches, and stops at its first hit.
+// Called in uniform control flow (a lane without rays passes live = 0): the loops are the same in
+// every lane, so a triangle is read by the subgroup together.
+uint bundle_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uint tests) {
     uint blocked = 0u;
     uint skipped = skip_enclosure ? frame.counts.y : 0u;
     uint enclosure = frame.counts.z - min(skipped, frame.counts.z);
+    vec3 inv_d[BUNDLE_CHUNK];
     for (uint j = 0u; j < BUNDLE_CHUNK; ++j) {
+        inv_d[j] = slab_inverse(r[j].d);
         float tmax = 1.0;
         uint hit;
         bool found = false;
@@ -231,43 +236,6 @@ uint enclosure_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout 
             test_range(r[j], skipped, enclosure, true, tmax, hit, found, tests))
             blocked |= 1u << j;
     }
-    return blocked;
-}
-
-// The triangles [first, end) of a leaf against the segments of the bits j of `enter` (the rays
-// whose slab test entered its box): the bits of the blocked ones, each ray stopping at its first
-// hit. Called in uniform control flow: lanes 0-2 read a triangle's three corners in one fetch and
-// every lane takes them from there, as bvh_node_subgroup.
-uint leaf_trace(Ray r[BUNDLE_CHUNK], uint enter, uint first, uint end, inout uint tests) {
-    uint blocked = 0u;
-    uint i;
-    for (i = first; i < end; ++i) {
-        vec4 corner = vec4(tri_corner(3u * i + gl_SubgroupInvocationID % 3u), 0.0);
-        vec3 v0 = subgroupBroadcast(corner, 0u).xyz, v1 = subgroupBroadcast(corner, 1u).xyz;
-        vec3 v2 = subgroupBroadcast(corner, 2u).xyz;
-        for (uint j = 0u; j < BUNDLE_CHUNK; ++j) {
-            float t;
-            if (((enter >> j) & 1u) == 0u) continue;
-            if (COUNT_TESTS) tests++;
-            if (hit_corners(r[j], v0, v1, v2, 1.0, t)) {
-                enter &= ~(1u << j);
-                blocked |= 1u << j;
-            }
-        }
-    }
-    if (COUNT_TESTS && i < end) g_truncated = true;
-    return blocked;
-}
-
-// Shadow segments r[j].o + t r[j].d, t in (0, 1), for the bits j of `live`, against the enclosure
-// (unless skipped) and the listed leaves: the bits of the blocked ones. Each ray gets the tests
-// trace() (accel_bvh.glsl) gives it on the leaves its own walk reaches, and stops at its first hit.
-// Called in uniform control flow (a lane without rays passes live = 0): the loops are the same in
-// every lane, so a triangle is read by the subgroup together.
-uint bundle_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uint tests) {
-    uint blocked = enclosure_trace(r, live, skip_enclosure, tests);
-    vec3 inv_d[BUNDLE_CHUNK];
-    for (uint j = 0u; j < BUNDLE_CHUNK; ++j) inv_d[j] = slab_inverse(r[j].d);
     live &= ~blocked;
     uint c, hit_c = 0xffffffffu;
     for (c = 0u; c < bundle_count; ++c) {
@@ -280,10 +248,25 @@ uint bundle_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uin
                 enter |= 1u << j;
         if (COUNT_TESTS) g_box_tests += bitCount(live);
         if (!subgroupAny(enter != 0u)) continue;
-        uint first = floatBitsToUint(lo.w) & ~HVK_BVH_LEAF_BIT;
-        uint hits = leaf_trace(r, enter, first, first + floatBitsToUint(hi.w), tests);
-        if (hits != 0u) hit_c = min(hit_c, c);
-        blocked |= hits;
+        uint first = floatBitsToUint(lo.w) & ~HVK_BVH_LEAF_BIT, end = first + floatBitsToUint(hi.w);
+        uint i;
+        for (i = first; i < end; ++i) {
+            // lanes 0-2 read the triangle's three corners in one fetch, as bvh_node_subgroup
+            vec4 corner = vec4(tri_corner(3u * i + gl_SubgroupInvocationID % 3u), 0.0);
+            vec3 v0 = subgroupBroadcast(corner, 0u).xyz, v1 = subgroupBroadcast(corner, 1u).xyz;
+            vec3 v2 = subgroupBroadcast(corner, 2u).xyz;
+            for (uint j = 0u; j < BUNDLE_CHUNK; ++j) {
+                float t;
+                if (((enter >> j) & 1u) == 0u) continue;
+                if (COUNT_TESTS) tests++;
+                if (hit_corners(r[j], v0, v1, v2, 1.0, t)) {
+                    enter &= ~(1u << j);
+                    blocked |= 1u << j;
+                    hit_c = min(hit_c, c);
+                }
+            }
+        }
+        if (COUNT_TESTS && i < end) g_truncated = true;
         live &= ~blocked;
     }
     if (COUNT_TESTS && c < bundle_count && !subgroupAll(live == 0u)) g_truncated = true;
@@ -296,56 +279,6 @@ uint bundle_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uin
         bundle_words[0] = bundle_words[hot];
         bundle_words[hot] = front;
     }
-    return blocked;
-}
-
-// BUNDLE_OVERFLOW == HVK_OVERFLOW_PACKET: the rays of a bundle whose leaves overflowed the list
-// walk the threaded entries (bvh.glsl bvh_thread_walk) together from the bundle's entry, as one
-// packet (Wald, Slusallek, Benthin & Wagner 2001; Wald, Boulos & Shirley 2007 for BVHs): every
-// lane at the same entry, its box read once for the subgroup, each lane's live rays slab-tested
-// against it; the next entry where any ray enters it or it is a leaf, its skip where none does.
-// Exact for the same reason as the list: a ray that enters a leaf's box enters every ancestor's
-// (the boxes nest, the slab test is monotone), so while it is live no entry above that leaf is
-// skipped, and it tests the leaf's triangles exactly when its own walk would: where it enters the
-// leaf's box. Returns the bits of the blocked rays; called in uniform control flow.
-uint packet_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uint tests) {
-    uint blocked = enclosure_trace(r, live, skip_enclosure, tests);
-    live &= ~blocked;
-    if (frame.dims.w == frame.counts.z) return blocked;  // nothing but the enclosure: no tree
-    vec3 inv_d[BUNDLE_CHUNK];
-    for (uint j = 0u; j < BUNDLE_CHUNK; ++j) inv_d[j] = slab_inverse(r[j].d);
-    uint t = bundle_thread_entry;
-    uint ref = floatBitsToUint(bvh_texel(t).w);
-    uint end = (ref & HVK_BVH_LEAF_BIT) != 0u ? t + 2u : ref;
-    bool done = false;
-    while (true) {
-        if (subgroupAll(live == 0u)) {
-            done = true;
-            break;
-        }
-        // lanes 0 and 1 read the entry's two texels, every lane takes them from there
-        vec4 texel = bvh_texel(t + (gl_SubgroupInvocationID & 1u));
-        vec4 lo = subgroupBroadcast(texel, 0u), hi = subgroupBroadcast(texel, 1u);
-        uint enter = 0u;
-        for (uint j = 0u; j < BUNDLE_CHUNK; ++j)
-            if (((live >> j) & 1u) != 0u && box_entry(r[j].o, inv_d[j], lo.xyz, hi.xyz, 1.0) < BVH_MISS)
-                enter |= 1u << j;
-        if (COUNT_TESTS) g_box_tests += bitCount(live);
-        bool entered = subgroupAny(enter != 0u);
-        ref = floatBitsToUint(lo.w);
-        bool leaf = (ref & HVK_BVH_LEAF_BIT) != 0u;
-        if (entered && leaf) {
-            uint first = ref & ~HVK_BVH_LEAF_BIT;
-            blocked |= leaf_trace(r, enter, first, first + floatBitsToUint(hi.w), tests);
-            live &= ~blocked;
-        }
-        t = entered || leaf ? t + 2u : ref;
-        if (t >= end) {
-            done = true;
-            break;
-        }
-    }
-    if (COUNT_TESTS && !done) g_truncated = true;  // see ranges.glsl
     return blocked;
 }
 #endif
