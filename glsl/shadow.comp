@@ -81,6 +81,7 @@ void aux_sample(inout Aux a, uint s, bool blocked, float dist) {
 // docs/decisions.md): one invocation casts all SPP rays of its pixel.
 shared uint lane_blocked[SAMPLE_LANES ? HVK_LANE_SLOTS : 1];
 shared uint lane_tests[SAMPLE_LANES ? HVK_LANE_SLOTS : 1];
+shared uvec3 lane_box_tests[SAMPLE_LANES ? HVK_LANE_SLOTS : 1];  // counting: g_box_tests, g_walk_*
 
 #ifdef HVK_ACCEL_BUNDLES
 const bool BUNDLES = TRAVERSAL == HVK_TRAVERSAL_BUNDLE;  // bundle.glsl
@@ -118,6 +119,19 @@ uint pixel_kind(bool inside, Surface s) {
     return PIXEL_CASTS;
 }
 
+// Counting variant: after a per-ray walk (g_box_tests was `before` when it began), its SIMD use
+// (ranges.glsl g_walk_slots). Subgroup operations in non-uniform control flow take the active
+// lanes: those walking now.
+void count_walk(uint before) {
+#ifdef HVK_ACCEL_BUNDLES
+    if (!COUNT_TESTS) return;
+    uint mine = g_box_tests - before;
+    g_walk_box_tests += mine;
+    uint most = subgroupMax(mine);
+    if (subgroupElect()) g_walk_slots += most * gl_SubgroupSize;
+#endif
+}
+
 // Samples [first, end) of pixel px, each traced by its own walk: the blocked count. `stopped`:
 // adaptive sampling stopped after its first round.
 float cast_rays(uvec2 px, Surface q, uint first, uint end, inout uint tests, out bool stopped, inout Aux aux) {
@@ -143,7 +157,9 @@ float cast_rays(uvec2 px, Surface q, uint first, uint end, inout uint tests, out
         float tmax = 1.0;  // the segment ends at its light point
         uint hit;
         // HVK_SKIP_ENCLOSURE: frame.counts.y is 0 unless the host proved the skip exact.
+        uint before = g_box_tests;
         bool blocks = trace(q.o, d, ANY_HIT, true, tmax, hit, tests);
+        count_walk(before);
         blocked += blocks ? 1.0 : 0.0;
         aux_sample(aux, s, blocks, tmax * length(d));
     }
@@ -201,7 +217,9 @@ float cast_rays_bundled(uvec2 px, Surface q, bool casts, bool bundled, inout uin
                 bool tries_cache = OCCLUDER_CACHE && occluder != NO_TRIANGLE;
                 if (COUNT_TESTS && tries_cache) tests++;
                 bool cached = tries_cache && hit_triangle(r[j], occluder, tmax, t);
+                uint before = g_box_tests;
                 bool blocks = cached || trace_from(bundle_entry, bundle_thread_entry, r[j].o, r[j].d, ANY_HIT, true, tmax, hit, tests);
+                count_walk(before);
                 if (blocks && !cached) occluder = hit;
                 blocked += blocks ? 1.0 : 0.0;
                 aux_sample(aux, first + j, blocks, tmax * length(r[j].d));
@@ -237,6 +255,8 @@ void write_counts(uvec2 px, uint tests, bool answered, bool stopped, uint bundle
     test_count[2u * plane + i] = g_box_tests;
     test_count[3u * plane + i] = shaft_tests;
     test_count[4u * plane + i] = walk;
+    test_count[5u * plane + i] = g_walk_box_tests;
+    test_count[6u * plane + i] = g_walk_slots;
 }
 
 #ifdef HVK_ACCEL_BUNDLES
@@ -283,6 +303,8 @@ void bundle_main() {
         bool casts = (casting & (1u << k)) != 0u;
         g_truncated = walk_truncated;
         g_box_tests = 0u;
+        g_walk_box_tests = 0u;
+        g_walk_slots = 0u;
         uint tests = 0u;
         bool stopped = false;
         float blocked = (behind & (1u << k)) != 0u ? float(SPP) : 0.0;
@@ -330,6 +352,7 @@ void main() {
         uint i = gl_LocalInvocationIndex;
         lane_blocked[i] = uint(blocked) | (g_truncated ? 0x80000000u : 0u);
         lane_tests[i] = tests;
+        lane_box_tests[i] = uvec3(g_box_tests, g_walk_box_tests, g_walk_slots);
 #ifdef HVK_SHADOW_AUX
         lane_nearest[i] = aux.nearest;
 #endif
@@ -342,6 +365,11 @@ void main() {
             blocked += float(lane_blocked[k] & 0x7fffffffu);
             g_truncated = g_truncated || (lane_blocked[k] & 0x80000000u) != 0u;
             tests += lane_tests[k];
+            if (k > i) {  // the pixel's other lanes' slab tests and walks (lane 0's are its own)
+                g_box_tests += lane_box_tests[k].x;
+                g_walk_box_tests += lane_box_tests[k].y;
+                g_walk_slots += lane_box_tests[k].z;
+            }
 #ifdef HVK_SHADOW_AUX
             // lane k - i cast sample k - i (none where a skip answered the pixel)
             bool first_half = in_first_half(k - i);

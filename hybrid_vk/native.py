@@ -191,6 +191,8 @@ class _ShadowCounts(ctypes.Structure):
         ("shaft_box_tests", ctypes.c_uint64),
         ("candidates", ctypes.c_uint64),
         ("candidate_histogram", ctypes.c_uint64 * BUNDLE_HISTOGRAM_BINS),
+        ("walk_box_tests", ctypes.c_uint64),
+        ("walk_slots", ctypes.c_uint64),
     ]
 
 
@@ -479,6 +481,14 @@ class ShadowCounts:
     shaft_box_tests: int  # box-shaft tests of the walks
     candidates: int  # leaves listed, summed over the walks that did not overflow
     candidate_histogram: tuple[int, ...]  # those walks by leaves listed: bin 0 none, bin k [2^(k-1), 2^k)
+    walk_box_tests: int  # of box_tests, those of per-ray walks (traversal ray, an overflowed bundle's rays)
+    walk_slots: int  # the lane-slots those walks took: per walk a subgroup ran, its size times its most slab tests
+
+    @property
+    def walk_lane_use(self) -> float:
+        """The per-ray walks' SIMD use: their slab tests over the lane-slots their subgroups took
+        (1: every lane of a subgroup walked as long as its slowest; 0 when there were none)."""
+        return self.walk_box_tests / self.walk_slots if self.walk_slots else 0.0
 
     @property
     def tests_per_ray(self) -> float:

@@ -104,6 +104,8 @@ hvk_shadow_counts ShadowPass::count(const Context& ctx, const FrameOutputs& outp
         c.fallback_pixels += (word(1, i) & HVK_COUNT_BUNDLE_FALLBACK_BIT) != 0;
         c.box_tests += word(2, i);
         c.shaft_box_tests += word(3, i);
+        c.walk_box_tests += word(5, i);
+        c.walk_slots += word(6, i);
         const uint32_t walk = word(4, i);
         if (!(walk & HVK_COUNT_WALK_BIT)) continue;
         c.walks++;

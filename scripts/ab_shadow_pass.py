@@ -14,8 +14,9 @@ results/ and prints each variant's median shadow-pass time against the first val
 --set FIELD=VALUE fixes another field in every variant (a field a variant does not use, such as
 bundle_rows with traversal=ray, changes nothing). --counts adds the counting pass's totals of each
 variant (tests and box tests per ray; for bundle traversal its walks, overflows, fallback share and
-candidates per walk). process_cpu_ms is the process's CPU time per timed frame, all threads and
-passes: on a machine shared with other work it moves far less than the wall-clock pass times.
+candidates per walk; the SIMD use of the per-ray walks). process_cpu_ms is the process's CPU time
+per timed frame, all threads and passes: on a machine shared with other work it moves far less
+than the wall-clock pass times.
 """
 
 from __future__ import annotations
@@ -38,7 +39,8 @@ COLUMNS = ["device", "driver", "width", "height", "step", "triangles", "accel", 
            "rounds", "frames", "shadow_ms", "raster_ms", "frame_ms", "shadow_ms_vs_first", "raster_ms_vs_first",
            "frame_ms_vs_first", "process_cpu_ms",
            "process_cpu_vs_first", "tests_per_ray", "box_tests_per_ray", "walks", "overflowed_walks",
-           "fallback_share", "candidates_per_walk", "shaft_box_tests_per_walk", "commit", "date"]  # fmt: skip
+           "fallback_share", "candidates_per_walk", "shaft_box_tests_per_walk", "walk_lane_use", "commit",
+           "date"]  # fmt: skip
 
 
 def parse_value(field: str, text: str) -> object:
@@ -63,7 +65,8 @@ def count_columns(c: ShadowCounts) -> dict[str, object]:
     return {"tests_per_ray": c.tests_per_ray, "box_tests_per_ray": c.box_tests_per_ray, "walks": c.walks,
             "overflowed_walks": c.overflowed_walks, "fallback_share": c.fallback_share,
             "candidates_per_walk": c.candidates / listed if listed else "",
-            "shaft_box_tests_per_walk": c.shaft_box_tests / c.walks if c.walks else ""}  # fmt: skip
+            "shaft_box_tests_per_walk": c.shaft_box_tests / c.walks if c.walks else "",
+            "walk_lane_use": c.walk_lane_use if c.walk_slots else ""}  # fmt: skip
 
 
 def main() -> None:

@@ -1,7 +1,8 @@
 """What bundle traversal does, per step, from the counting shadow pass (exact counts, not times):
 walks of the tree, the share that overflowed the candidate capacity, the pixels whose rays fell
 back to per-ray walks, candidate leaves per walk (and their histogram), and triangle and box tests
-per ray next to the per-ray walk's. Prints a table and writes a CSV.
+per ray next to the per-ray walk's, and both walks' SIMD use (slab tests over the lane-slots their
+subgroups took: a vector steps until its slowest lane is done). Prints a table and writes a CSV.
 
     .venv/bin/python scripts/bundle_counts.py --steps 1,5,10 --out results/bundle-counts.csv
 """
@@ -21,7 +22,8 @@ from hybrid_vk.scene import thesis_scene
 
 BINS = ["0", *(f"{2 ** (k - 1)}-{2**k - 1}" for k in range(1, BUNDLE_HISTOGRAM_BINS))]  # leaves listed
 COLUMNS = ["device", "driver", "width", "height", "step", "triangles", "spp", "bundle_rows", "bundle_capacity",
-           "bundle_bound", "rays_cast", "ray_tests_per_ray", "ray_box_tests_per_ray", "tests_per_ray",
+           "bundle_bound", "any_hit_walk", "rays_cast", "ray_tests_per_ray", "ray_box_tests_per_ray",
+           "ray_walk_lane_use", "tests_per_ray", "walk_lane_use",
            "box_tests_per_ray", "walks", "overflowed_walks", "overflow_share", "fallback_pixels", "fallback_share",
            "candidates_per_walk", "shaft_box_tests_per_walk", *(f"walks_{b}" for b in BINS),
            "commit", "date"]  # fmt: skip
@@ -35,6 +37,7 @@ def main() -> None:
     ap.add_argument("--rows", type=int, default=0, help="bundle_rows (0: the native default)")
     ap.add_argument("--capacity", type=int, default=0, help="bundle_capacity (0: the native default)")
     ap.add_argument("--bound", default="frustum")
+    ap.add_argument("--walk", default="threaded", help="any_hit_walk of both traversals")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     stamp = {"commit": source_commit(), "date": utc_now()}
@@ -43,7 +46,8 @@ def main() -> None:
         for step in (int(s) for s in args.steps.split(",")):
             scene = thesis_scene(step)
             upload(r, scene)
-            cfg = frame_config(scene, *args.res, accel="bvh", spp=args.spp, traversal="ray")
+            cfg = dataclasses.replace(frame_config(scene, *args.res, accel="bvh", spp=args.spp, traversal="ray"),
+                                      any_hit_walk=args.walk)  # fmt: skip
             r.configure(cfg)
             r.render(1)
             ray = r.count_shadow()
@@ -56,9 +60,11 @@ def main() -> None:
             row: dict[str, object] = {
                 "device": r.device.name, "driver": r.device.driver, "width": args.res[0], "height": args.res[1],
                 "step": step, "triangles": scene.triangle_count, "spp": args.spp, "bundle_rows": args.rows,
-                "bundle_capacity": args.capacity, "bundle_bound": args.bound, "rays_cast": c.rays_cast,
-                "ray_tests_per_ray": ray.tests_per_ray, "ray_box_tests_per_ray": ray.box_tests_per_ray,
-                "tests_per_ray": c.tests_per_ray, "box_tests_per_ray": c.box_tests_per_ray, "walks": c.walks,
+                "bundle_capacity": args.capacity, "bundle_bound": args.bound, "any_hit_walk": args.walk,
+                "rays_cast": c.rays_cast, "ray_tests_per_ray": ray.tests_per_ray,
+                "ray_box_tests_per_ray": ray.box_tests_per_ray, "ray_walk_lane_use": ray.walk_lane_use,
+                "tests_per_ray": c.tests_per_ray, "walk_lane_use": c.walk_lane_use,
+                "box_tests_per_ray": c.box_tests_per_ray, "walks": c.walks,
                 "overflowed_walks": c.overflowed_walks, "overflow_share": c.overflowed_walks / max(c.walks, 1),
                 "fallback_pixels": c.fallback_pixels, "fallback_share": c.fallback_share,
                 "candidates_per_walk": c.candidates / listed if listed else 0.0,
@@ -75,6 +81,7 @@ def main() -> None:
                 f"         tests per ray {c.tests_per_ray:.2f} (per-ray walk {ray.tests_per_ray:.2f}), "
                 f"box tests per ray {c.box_tests_per_ray:.2f} (per-ray walk {ray.box_tests_per_ray:.2f})"
             )
+            print(f"         walks' SIMD use {ray.walk_lane_use:.3f} per ray, {c.walk_lane_use:.3f} overflowed")
             print(f"         candidates per walk: {hist}")
     write_csv(rows, args.out, COLUMNS)
 

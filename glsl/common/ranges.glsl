@@ -9,6 +9,12 @@
 bool g_truncated = false;
 // The counting variant's bounding-volume tests of the rays: BVH slab tests, or object spheres.
 uint g_box_tests = 0u;
+// The counting variant's record of the per-ray walks' SIMD use (shadow.comp count_walk): the slab
+// tests of this invocation's own walks, and for each walk its subgroup ran, the lane-slots it
+// took (the subgroup's size times its most slab tests in any lane: a vector steps until its
+// slowest lane is done), added by one lane of the subgroup.
+uint g_walk_box_tests = 0u;
+uint g_walk_slots = 0u;
 
 const uint NO_TRIANGLE = 0xffffffffu;  // a hit_tri that names no triangle: nothing hit yet
 

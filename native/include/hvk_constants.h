@@ -5,7 +5,7 @@
 #define HVK_CONSTANTS_H
 
 /* Bumped whenever a struct of hybridvk.h or a value here changes meaning; checked at load. */
-#define HVK_ABI_VERSION 8
+#define HVK_ABI_VERSION 9
 
 /* Status codes of every hvk_* call. */
 #define HVK_OK 0
@@ -169,8 +169,11 @@
 /* It writes HVK_COUNT_WORDS words per pixel, each word k in a plane of its own (index k * pixels +
  * pixel): 0 the word above; 1 the pixel's bundle (bundle traversal; 0 otherwise); 2 the ray-box
  * slab tests of the pixel's rays; 3 the box-shaft tests of the walk the pixel leads; 4 that walk's
- * record (0: it leads none; one pixel of each bundle leads its walk). */
-#define HVK_COUNT_WORDS 5u
+ * record (0: it leads none; one pixel of each bundle leads its walk); 5 the slab tests of the
+ * pixel's rays' own walks (per-ray traversal, or an overflowed bundle's); 6 the lane-slots the
+ * subgroup spent on walks whose count one of the pixel's invocations took (glsl/shadow.comp
+ * count_walk). */
+#define HVK_COUNT_WORDS 7u
 #define HVK_COUNT_BUNDLE_MEMBER_BIT 0x20000000u   /* the pixel cast its rays in a bundle */
 #define HVK_COUNT_BUNDLE_FALLBACK_BIT 0x40000000u /* ... and they walked the tree each: its walk overflowed */
 #define HVK_COUNT_WALK_BIT 0x80000000u            /* a walk's record: the pixel leads this walk */

@@ -142,6 +142,9 @@ typedef struct hvk_shadow_counts {
     uint64_t candidates;       /* candidate leaves listed, summed over the walks that did not overflow */
     uint64_t candidate_histogram[HVK_BUNDLE_HISTOGRAM_BINS]; /* those walks by leaves listed: bin 0 none,
                                                                 bin k [2^(k-1), 2^k) */
+    uint64_t walk_box_tests; /* of box_tests, those of per-ray walks (traversal ray, an overflowed bundle's rays) */
+    uint64_t walk_slots;     /* lane-slots those walks took: per walk a subgroup ran, its size times its
+                                most slab tests in a lane; walk_box_tests / walk_slots is their SIMD use */
 } hvk_shadow_counts;
 
 /* Sizes of this header's structs as the library was built, for a caller to check its mirrors. */
