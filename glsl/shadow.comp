@@ -232,122 +232,6 @@ float cast_rays_bundled(uvec2 px, Surface q, bool casts, bool bundled, inout uin
 }
 #endif
 
-#if defined(HVK_ACCEL_BUNDLES) && !defined(HVK_SHADOW_AUX)
-// BUNDLE_OVERFLOW == HVK_OVERFLOW_STREAM: a lane walks the rays of its whole column of an
-// overflowed bundle in one loop, taking its next ray as soon as one ends (a lane's share of Aila &
-// Laine 2009's persistent threads, without a stack: a ray's state is its texel). Ray by ray, the
-// subgroup waits at every ray for the lane whose walk is longest; here once, for the lane whose
-// BUNDLE_ROWS * SPP rays take longest together. Any-hit, without adaptive sampling (its stop is
-// per pixel) and up to STREAM_RAYS rays a lane.
-const uint STREAM_RAYS = 64u;  // hits below holds a bit a ray
-const bool STREAMS = BUNDLE_OVERFLOW == HVK_OVERFLOW_STREAM && ADAPTIVE == 0u && BUNDLE_ROWS * SPP <= STREAM_RAYS;
-float g_row_blocked[HVK_BUNDLE_MAX_ROWS];  // pixel k of the column: its blocked count
-uint g_row_tests[HVK_BUNDLE_MAX_ROWS];    // counting: its triangle tests, its rays' slab tests
-uint g_row_box_tests[HVK_BUNDLE_MAX_ROWS];
-uint g_stream_slots = 0u;  // counting: the lane-slots of the subgroup's loop (one lane of it holds them)
-bool g_stream_truncated = false;
-
-// The casting pixels of the column (bits k of `casting`; the tree is not empty): each ray gets
-// the tests trace_from gives it after an overflow (the enclosure unless skipped, then the
-// threaded walk from the bundle's entry), so the same blocked or not. No occluder cache: its
-// triangle test would run at every start of any lane's ray.
-void stream_column(uvec2 column, uint casting) {
-    // Every ray's direction and pixel found before the loop, so that starting one inside it (where
-    // any lane's start holds up the subgroup) reads 7 words of private arrays (a gather each on
-    // lavapipe) and makes the ray.
-    vec4 rdk[STREAM_RAYS];  // xyz the direction, w the pixel k's bits
-    vec3 ok[HVK_BUNDLE_MAX_ROWS];
-    uint n = 0u;
-    for (uint k = 0u; k < BUNDLE_ROWS; ++k) {
-        g_row_blocked[k] = 0.0;
-        g_row_tests[k] = 0u;
-        g_row_box_tests[k] = 0u;
-        if ((casting & (1u << k)) == 0u) continue;
-        uvec2 px = column + uvec2(0u, k);
-        Surface q = surface_at(ivec2(px));
-        ok[k] = q.o;
-        for (uint s = 0u; s < SPP; ++s) {
-            vec3 x = light_point(px, s, frame.dims.z, q.o, frame.light.xyz, frame.light.w);
-            if (dot(q.n, x - q.p) <= 0.0) {
-                g_row_blocked[k] += 1.0;  // behind the receiver, as in cast_rays
-                continue;
-            }
-            rdk[n] = vec4(x - q.o, uintBitsToFloat(k));
-            ++n;
-        }
-    }
-    uint skipped = frame.counts.y, enclosure = frame.counts.z - min(frame.counts.y, frame.counts.z);
-    uint start = bundle_thread_entry, end = bvh_thread_end(start);
-    uint i = 0u, t = start, steps = 0u, k = 0u;
-    Ray ray;  // ray i, read from its record at its start
-    vec3 inv_d;
-    bool starts = true;
-    uvec2 hits = uvec2(0u);  // bit i: ray i is blocked
-    const bool OCCLUDER_CACHE = INTERSECT == INTERSECT_WATERTIGHT;  // as cast_rays_bundled
-    uint occluder = NO_TRIANGLE;  // the triangle that blocked the lane's last blocked ray
-    while (i < n) {
-        if (COUNT_TESTS) steps++;
-        bool ends = false, blocks = false;
-        uint tests = 0u;
-        float tmax = 1.0;
-        uint hit = NO_TRIANGLE;
-        bool found = false;
-        if (starts) {  // ray i: the occluder cache, then the enclosure unless skipped (as cast_rays_bundled)
-            starts = false;
-            t = start;
-            vec4 record = rdk[i];
-            k = floatBitsToUint(record.w);
-            ray = make_ray(ok[k], record.xyz);
-            inv_d = slab_inverse(ray.d);
-            float th;
-            bool tries_cache = OCCLUDER_CACHE && occluder != NO_TRIANGLE;
-            if (COUNT_TESTS && tries_cache) tests++;
-            blocks = tries_cache && hit_triangle(ray, occluder, tmax, th);
-            if (!blocks && enclosure > 0u && test_range(ray, skipped, enclosure, true, tmax, hit, found, tests)) {
-                blocks = true;
-                occluder = hit;
-            }
-            ends = blocks;
-        }
-        if (!ends) {  // one step of its walk (bvh_thread_walk)
-            vec4 lo = bvh_texel(t), hi = bvh_texel(t + 1u);
-            if (COUNT_TESTS) g_row_box_tests[k]++;
-            bool enter = box_entry(ray.o, inv_d, lo.xyz, hi.xyz, 1.0) < BVH_MISS;
-            uint ref = floatBitsToUint(lo.w);
-            bool leaf = (ref & HVK_BVH_LEAF_BIT) != 0u;
-            if (enter && leaf &&
-                test_range(ray, ref & ~HVK_BVH_LEAF_BIT, floatBitsToUint(hi.w), true, tmax, hit, found, tests)) {
-                blocks = true;
-                occluder = hit;
-            }
-            t = enter || leaf ? t + 2u : ref;
-            ends = blocks || t >= end;
-        }
-        if (COUNT_TESTS) g_row_tests[k] += tests;
-        if (ends) {
-            if (blocks) hits[i >> 5u] |= 1u << (i & 31u);
-            ++i;
-            starts = true;
-        }
-    }
-    for (uint j = 0u; j < n; ++j)  // the blocked rays' pixels
-        if ((hits[j >> 5u] & (1u << (j & 31u))) != 0u) g_row_blocked[floatBitsToUint(rdk[j].w)] += 1.0;
-    g_stream_truncated = COUNT_TESTS && i < n;  // see ranges.glsl
-    if (COUNT_TESTS) {
-        uint most = subgroupMax(steps);
-        g_stream_slots = 0u;
-        if (casting != 0u && subgroupElect()) g_stream_slots = most * gl_SubgroupSize;  // a lane that writes counts
-    }
-}
-#else
-const bool STREAMS = false;
-float g_row_blocked[1];
-uint g_row_tests[1], g_row_box_tests[1];
-uint g_stream_slots = 0u;
-bool g_stream_truncated = false;
-void stream_column(uvec2 column, uint casting) {}
-#endif
-
 // The denoiser's inputs of a pixel (HVK_SHADOW_AUX): blocked count, rays, the half-set variance
 // (none for a skip's answer or a stopped pixel, whose first round agreed), nearest blocker.
 void write_aux(ivec2 ip, float blocked, bool hit, bool answered, bool stopped, Aux aux) {
@@ -412,9 +296,6 @@ void bundle_main() {
             shaft_tests = g_shaft_tests;
         }
     }
-    // An overflowed bundle's rays as one stream a lane (the same in every lane), where it applies.
-    bool streamed = STREAMS && !listed && subgroupAny(casting != 0u) && frame.dims.w != frame.counts.z;
-    if (streamed) stream_column(column, casting);
     for (uint k = 0u; k < BUNDLE_ROWS; ++k) {
         uvec2 px = column + uvec2(0u, k);
         bool inside = px.x < frame.dims.x && px.y < frame.dims.y;
@@ -429,16 +310,8 @@ void bundle_main() {
         float blocked = (behind & (1u << k)) != 0u ? float(SPP) : 0.0;
         Aux aux = Aux(0.0, 0.0, 3.0e38);
         Surface q = surface_at(ip);
-        if (streamed) {
-            if (casts) {
-                blocked += g_row_blocked[k];
-                tests = g_row_tests[k];
-                g_box_tests = g_walk_box_tests = g_row_box_tests[k];
-                g_walk_slots = k == findLSB(casting) ? g_stream_slots : 0u;
-                g_truncated = g_truncated || g_stream_truncated;
-            }
-        } else if (subgroupAny(casts))  // every lane, with rays or not: the bundle's loops are the subgroup's
-            blocked += cast_rays_bundled(px, q, casts, listed, tests, stopped, aux);
+        // every lane, with rays or not: the bundle's loops are the subgroup's
+        if (subgroupAny(casts)) blocked += cast_rays_bundled(px, q, casts, listed, tests, stopped, aux);
         if (!inside) continue;
         bool answered = ((behind | lit) & (1u << k)) != 0u;
         write_aux(ip, blocked, q.hit, answered, stopped, aux);

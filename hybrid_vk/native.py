@@ -41,7 +41,6 @@ DENOISE_MODES = enum("HVK_DENOISE_")  # a filter of the shadow factor before the
 TRAVERSALS = enum("HVK_TRAVERSAL_")  # how --accel bvh's shadow rays walk the tree: per ray or per bundle
 BUNDLE_BOUNDS = enum("HVK_BUNDLE_BOUND_")  # the planes of a bundle's shaft
 ANY_HIT_WALKS = enum("HVK_WALK_")  # how --accel bvh's any-hit rays walk the tree: threaded or with a stack
-BUNDLE_OVERFLOWS = enum("HVK_OVERFLOW_")  # how an overflowed bundle's rays walk the tree: ray by ray or as a stream
 BUNDLE_HISTOGRAM_BINS = value("HVK_BUNDLE_HISTOGRAM_BINS")
 MAX_PASSES = value("HVK_MAX_PASSES")
 PASS_NAME_BYTES = value("HVK_PASS_NAME_BYTES")
@@ -120,7 +119,6 @@ class _Config(ctypes.Structure):
         ("bundle_rows", ctypes.c_uint32),
         ("bundle_bound", ctypes.c_uint32),
         ("any_hit_walk", ctypes.c_uint32),
-        ("bundle_overflow", ctypes.c_uint32),
         ("eye", ctypes.c_float * 3),
         ("target", ctypes.c_float * 3),
         ("up", ctypes.c_float * 3),
@@ -301,7 +299,6 @@ class FrameConfig:
     bundle_rows: int = 0  # bundle traversal: pixels each invocation shades down its column; 0: the native default
     bundle_bound: str = "frustum"  # see BUNDLE_BOUNDS
     any_hit_walk: str = "threaded"  # see ANY_HIT_WALKS; measured faster (docs/decisions.md)
-    bundle_overflow: str = "rays"  # see BUNDLE_OVERFLOWS
     ambient: float = 0.15
     diffuse: float = 0.75
     specular: float = 0.25
@@ -610,7 +607,7 @@ _ENUM_FIELDS: tuple[tuple[str, dict[str, int]], ...] = (
     ("accel", ACCEL_MODES), ("primary", PRIMARY_MODES), ("bvh_node_fetch", NODE_FETCH), ("sampler", SAMPLERS),
     ("intersect", INTERSECTS), ("origin", ORIGINS), ("triangle_fetch", NODE_FETCH), ("as_order", AS_ORDERS),
     ("shadows", SHADOWS), ("denoise", DENOISE_MODES), ("traversal", TRAVERSALS), ("bundle_bound", BUNDLE_BOUNDS),
-    ("any_hit_walk", ANY_HIT_WALKS), ("bundle_overflow", BUNDLE_OVERFLOWS),
+    ("any_hit_walk", ANY_HIT_WALKS),
 )  # fmt: skip
 
 

@@ -32,7 +32,6 @@ constexpr EnumField kEnums[] = {
     {"traversal", &hvk_config::traversal, HVK_TRAVERSAL_COUNT},
     {"bundle_bound", &hvk_config::bundle_bound, HVK_BUNDLE_BOUND_COUNT},
     {"any_hit_walk", &hvk_config::any_hit_walk, HVK_WALK_COUNT},
-    {"bundle_overflow", &hvk_config::bundle_overflow, HVK_OVERFLOW_COUNT},
 };
 
 // What bundle traversal's shader asks of the device's subgroups (glsl/common/bundle.glsl).

@@ -120,15 +120,10 @@ bool bvh_walk(const uint query, uint start, Ray r, vec3 inv_d, LightCone k, bool
 // BvhThreadEntry): from the threaded entry at texel `start` (frame.counts.w: the root) through its
 // subtree. One box per step, the next entry where it is entered or a leaf, its skip where it is
 // missed. The slab test and boxes are the pair walk's, so it tests the same leaves.
-// The texel after the subtree of the threaded entry at texel `start`: where its walk ends.
-uint bvh_thread_end(uint start) {
-    uint ref = floatBitsToUint(bvh_texel(start).w);
-    return (ref & HVK_BVH_LEAF_BIT) != 0u ? start + 2u : ref;
-}
-
 bool bvh_thread_walk(uint start, Ray r, vec3 inv_d, inout float tmax, inout uint hit_tri, inout bool found,
                      inout uint tests, out bool exhausted) {
-    uint end = bvh_thread_end(start), ref;
+    uint ref = floatBitsToUint(bvh_texel(start).w);
+    uint end = (ref & HVK_BVH_LEAF_BIT) != 0u ? start + 2u : ref;
     uint t = start;
     exhausted = false;
     while (true) {

@@ -25,5 +25,4 @@ layout(constant_id = HVK_SPEC_BUNDLE_CAPACITY) const uint BUNDLE_CAPACITY = HVK_
 layout(constant_id = HVK_SPEC_BUNDLE_ROWS) const uint BUNDLE_ROWS = HVK_BUNDLE_ROWS;
 layout(constant_id = HVK_SPEC_BUNDLE_BOUND) const uint BUNDLE_BOUND = 0u;  // HVK_BUNDLE_BOUND_*, see bundle.glsl
 layout(constant_id = HVK_SPEC_ANY_HIT_WALK) const uint ANY_HIT_WALK = 0u;  // HVK_WALK_*, see bvh.glsl
-layout(constant_id = HVK_SPEC_BUNDLE_OVERFLOW) const uint BUNDLE_OVERFLOW = 0u;  // HVK_OVERFLOW_*, see shadow.comp
 #endif

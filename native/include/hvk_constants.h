@@ -87,11 +87,6 @@
 #define HVK_WALK_STACK 1u    /* the nodes with a stack, the nearer child first (as closest-hit rays do) */
 #define HVK_WALK_COUNT 2u
 
-/* hvk_config.bundle_overflow: how the rays of a bundle whose leaves overflow its list walk the tree. */
-#define HVK_OVERFLOW_RAYS 0u   /* pixel by pixel, ray by ray: each ray its own walk (any_hit_walk) */
-#define HVK_OVERFLOW_STREAM 1u /* a lane's rays of its whole column in one threaded loop, the next as one ends */
-#define HVK_OVERFLOW_COUNT 2u
-
 /* hvk_config.skips: work skips, each leaving the frame unchanged where its condition holds (the
  * first three the shadow factor, backfaces the G-buffer). */
 #define HVK_SKIP_ENCLOSURE 1u /* shadow rays ignore the scene's convex enclosure (the room) */
@@ -165,7 +160,6 @@
 #define HVK_SPEC_BUNDLE_ROWS 21
 #define HVK_SPEC_BUNDLE_BOUND 22
 #define HVK_SPEC_ANY_HIT_WALK 23
-#define HVK_SPEC_BUNDLE_OVERFLOW 24
 
 /* The counting shadow pass's word per pixel: the low bits count triangle tests. */
 #define HVK_COUNT_TESTS_MASK 0x1fffffffu

@@ -73,7 +73,6 @@ typedef struct hvk_config {
     uint32_t bundle_rows;     /* bundle traversal: pixels each invocation shades down its column; 0: default */
     uint32_t bundle_bound;    /* HVK_BUNDLE_BOUND_*: the planes of a bundle's shaft */
     uint32_t any_hit_walk;    /* HVK_WALK_*: how --accel bvh's any-hit rays walk the tree */
-    uint32_t bundle_overflow; /* HVK_OVERFLOW_*: how an overflowed bundle's rays walk the tree */
     float eye[3], target[3], up[3];
     float fov_y_deg, z_near, z_far;
     float light_center[3], light_radius;
