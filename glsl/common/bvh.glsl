@@ -136,19 +136,6 @@ bool bvh_thread_walk(uint start, Ray r, vec3 inv_d, inout float tmax, inout uint
             test_range(r, ref & ~HVK_BVH_LEAF_BIT, floatBitsToUint(hi.w), true, tmax, hit_tri, found, tests))
             return true;
         t = enter || leaf ? t + 2u : ref;
-        if (ANY_HIT_WALK == HVK_WALK_PAIRS && (enter || leaf) && t < end) {
-            // The entry after this one, in the same step: where the walk goes when this box is
-            // entered or a leaf.
-            vec4 lo2 = bvh_texel(t), hi2 = bvh_texel(t + 1u);
-            if (COUNT_TESTS) g_box_tests++;
-            bool enter2 = box_entry(r.o, inv_d, lo2.xyz, hi2.xyz, tmax) < BVH_MISS;
-            uint ref2 = floatBitsToUint(lo2.w);
-            bool leaf2 = (ref2 & HVK_BVH_LEAF_BIT) != 0u;
-            if (enter2 && leaf2 &&
-                test_range(r, ref2 & ~HVK_BVH_LEAF_BIT, floatBitsToUint(hi2.w), true, tmax, hit_tri, found, tests))
-                return true;
-            t = enter2 || leaf2 ? t + 2u : ref2;
-        }
         if (t >= end) {
             exhausted = true;
             break;
@@ -175,7 +162,7 @@ bool trace_bvh(Ray r, uint start, uint thread_start, bool any_hit, inout float t
     vec3 inv_d = slab_inverse(r.d);
     bool found = false, exhausted;
     LightCone unused;
-    if (any_hit && ANY_HIT_WALK != HVK_WALK_STACK ? bvh_thread_walk(thread_start, r, inv_d, tmax, hit_tri, found, tests, exhausted)
+    if (any_hit && ANY_HIT_WALK == HVK_WALK_THREADED ? bvh_thread_walk(thread_start, r, inv_d, tmax, hit_tri, found, tests, exhausted)
                 : bvh_walk(BVH_QUERY_RAY, start, r, inv_d, unused, any_hit, tmax, hit_tri, found, tests, exhausted))
         return true;
     if (COUNT_TESTS && !exhausted) g_truncated = true;  // see ranges.glsl

@@ -85,8 +85,7 @@
 /* hvk_config.any_hit_walk: how --accel bvh's any-hit rays walk the tree (glsl/common/bvh.glsl). */
 #define HVK_WALK_THREADED 0u /* the threaded entries, skip pointers, no stack (native/bvh_thread.hpp) */
 #define HVK_WALK_STACK 1u    /* the nodes with a stack, the nearer child first (as closest-hit rays do) */
-#define HVK_WALK_PAIRS 2u    /* the threaded entries, two a step: the next entry's box read with the current one */
-#define HVK_WALK_COUNT 3u
+#define HVK_WALK_COUNT 2u
 
 /* hvk_config.skips: work skips, each leaving the frame unchanged where its condition holds (the
  * first three the shadow factor, backfaces the G-buffer). */
