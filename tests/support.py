@@ -1,9 +1,10 @@
 """What several test files share: the CLI runner (the `cli` fixture, conftest.py, gives a Cli), one frame's
-images, and degenerate triangle soups."""
+images, degenerate triangle soups, and the stability suite's ray rows with bvh frames changed."""
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import os
 import subprocess
 import sys
@@ -12,8 +13,10 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
+import pytest
 
 from hybrid_vk.frame import frame_config
+from hybrid_vk.measure import stability as st
 from hybrid_vk.native import FrameConfig, Renderer
 from hybrid_vk.references import mirror as ref
 from hybrid_vk.scene import Scene
@@ -162,3 +165,22 @@ def check_against_mirror(scene: Scene, cfg: FrameConfig, frame: Frame, label: st
     assert penumbra >= MIN_PENUMBRA, f"{label}: too little penumbra ({penumbra:.4f}) for the test to mean anything"
     assert match.mean() >= MIN_SHADOW_MATCH, f"{label}: only {match.mean():.5f} of pixels match the reference"
     return expected
+
+
+# The stability suite's cases whose rows come from shadow rays (and so from a bvh walk).
+STABILITY_RAY_ROWS = {"contact": st.contact_rays, "scale": st.case_scale, "certainly-lit": st.certainly_lit_rays}
+
+
+def stability_rows(r: Renderer, case: str, monkeypatch: pytest.MonkeyPatch, **bvh_fields: object) -> list[st.Row]:
+    """The case's ray rows (quick sizes) with every bvh frame of it given `bvh_fields`."""
+    plain = st.frame_config
+
+    def changed(*args: object, **kw: object) -> FrameConfig:
+        cfg = plain(*args, **kw)  # type: ignore[arg-type]
+        return dataclasses.replace(cfg, **bvh_fields) if cfg.accel == "bvh" else cfg  # type: ignore[arg-type]
+
+    monkeypatch.setattr(st, "frame_config", changed)
+    try:
+        return list(STABILITY_RAY_ROWS[case](r, st.QUICK))
+    finally:
+        monkeypatch.setattr(st, "frame_config", plain)

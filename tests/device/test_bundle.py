@@ -14,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 import trimesh
+from support import stability_rows
 
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.measure import stability as st
@@ -232,30 +233,12 @@ def test_refused_where_it_cannot_run(renderer: Renderer) -> None:
 
 
 # The stability cases' rows that shadow rays measure (their shadow-map rows trace none).
-RAY_ROWS = {"contact": st.contact_rays, "scale": st.case_scale, "certainly-lit": st.certainly_lit_rays}
-
-
-def _stability_rows(r: Renderer, case: str, monkeypatch: pytest.MonkeyPatch, traversal: str) -> list[st.Row]:
-    """The case's ray rows with every bvh frame of it traced by `traversal`."""
-    plain = st.frame_config
-
-    def with_traversal(*args: object, **kw: object) -> FrameConfig:
-        cfg = plain(*args, **kw)  # type: ignore[arg-type]
-        return dataclasses.replace(cfg, traversal=traversal, bundle_rows=4) if cfg.accel == "bvh" else cfg
-
-    monkeypatch.setattr(st, "frame_config", with_traversal)
-    try:
-        return list(RAY_ROWS[case](r, st.QUICK))
-    finally:
-        monkeypatch.setattr(st, "frame_config", plain)
-
-
 @pytest.mark.parametrize("case", ["contact", "scale", "certainly-lit"])
 def test_stability_cases_unchanged(renderer: Renderer, case: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """Contact shadows down to 1e-6 gaps, scales 1e-4..1e5 and shifts to 1e6, grazing light: the
     same measured rows, pixel counts included, with bundles as with per-ray walks."""
-    ray = _stability_rows(renderer, case, monkeypatch, "ray")
-    bundle = _stability_rows(renderer, case, monkeypatch, "bundle")
+    ray = stability_rows(renderer, case, monkeypatch, traversal="ray", bundle_rows=4)
+    bundle = stability_rows(renderer, case, monkeypatch, traversal="bundle", bundle_rows=4)
     for a, b in zip(ray, bundle, strict=True):
         print(st.format_row(b))
         assert (a.parameters, a.measured, a.passed) == (b.parameters, b.measured, b.passed)

@@ -14,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 import trimesh
+from support import stability_rows
 
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.measure import stability as st
@@ -118,28 +119,11 @@ def test_refuses_an_unknown_walk(renderer: Renderer) -> None:
         renderer.configure(dataclasses.replace(frame_config(scene, 16, 12, accel="bvh"), any_hit_walk="queue"))
 
 
-RAY_ROWS = {"contact": st.contact_rays, "scale": st.case_scale, "certainly-lit": st.certainly_lit_rays}
-
-
-def _stability_rows(r: Renderer, case: str, monkeypatch: pytest.MonkeyPatch, walk: str) -> list[st.Row]:
-    plain = st.frame_config
-
-    def with_walk(*args: object, **kw: object) -> FrameConfig:
-        cfg = plain(*args, **kw)  # type: ignore[arg-type]
-        return dataclasses.replace(cfg, any_hit_walk=walk) if cfg.accel == "bvh" else cfg
-
-    monkeypatch.setattr(st, "frame_config", with_walk)
-    try:
-        return list(RAY_ROWS[case](r, st.QUICK))
-    finally:
-        monkeypatch.setattr(st, "frame_config", plain)
-
-
 @pytest.mark.parametrize("case", ["contact", "scale", "certainly-lit"])
 def test_stability_cases_unchanged(renderer: Renderer, case: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """Contact gaps down to 1e-6, scales 1e-4..1e5 and shifts to 1e6, grazing light: the same rows."""
-    stack = _stability_rows(renderer, case, monkeypatch, "stack")
-    threaded = _stability_rows(renderer, case, monkeypatch, "threaded")
+    stack = stability_rows(renderer, case, monkeypatch, any_hit_walk="stack")
+    threaded = stability_rows(renderer, case, monkeypatch, any_hit_walk="threaded")
     for a, b in zip(stack, threaded, strict=True):
         assert (a.parameters, a.measured, a.passed) == (b.parameters, b.measured, b.passed)
 
