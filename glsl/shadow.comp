@@ -81,7 +81,8 @@ void aux_sample(inout Aux a, uint s, bool blocked, float dist) {
 // docs/decisions.md): one invocation casts all SPP rays of its pixel.
 shared uint lane_blocked[SAMPLE_LANES ? HVK_LANE_SLOTS : 1];
 shared uint lane_tests[SAMPLE_LANES ? HVK_LANE_SLOTS : 1];
-shared uvec3 lane_box_tests[SAMPLE_LANES ? HVK_LANE_SLOTS : 1];  // counting: g_box_tests, g_walk_*
+// counting: g_box_tests, g_walk_* (the timed variant keeps one slot: no shared memory for counts)
+shared uvec3 lane_box_tests[SAMPLE_LANES && COUNT_TESTS ? HVK_LANE_SLOTS : 1];
 
 #ifdef HVK_ACCEL_BUNDLES
 const bool BUNDLES = TRAVERSAL == HVK_TRAVERSAL_BUNDLE;  // bundle.glsl
@@ -352,7 +353,7 @@ void main() {
         uint i = gl_LocalInvocationIndex;
         lane_blocked[i] = uint(blocked) | (g_truncated ? 0x80000000u : 0u);
         lane_tests[i] = tests;
-        lane_box_tests[i] = uvec3(g_box_tests, g_walk_box_tests, g_walk_slots);
+        if (COUNT_TESTS) lane_box_tests[i] = uvec3(g_box_tests, g_walk_box_tests, g_walk_slots);
 #ifdef HVK_SHADOW_AUX
         lane_nearest[i] = aux.nearest;
 #endif
@@ -365,7 +366,7 @@ void main() {
             blocked += float(lane_blocked[k] & 0x7fffffffu);
             g_truncated = g_truncated || (lane_blocked[k] & 0x80000000u) != 0u;
             tests += lane_tests[k];
-            if (k > i) {  // the pixel's other lanes' slab tests and walks (lane 0's are its own)
+            if (COUNT_TESTS && k > i) {  // the pixel's other lanes' slab tests and walks (lane 0's are its own)
                 g_box_tests += lane_box_tests[k].x;
                 g_walk_box_tests += lane_box_tests[k].y;
                 g_walk_slots += lane_box_tests[k].z;
