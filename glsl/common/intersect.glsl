@@ -62,14 +62,15 @@ bool hit_triangle_mt(Ray r, vec3 v0, vec3 v1, vec3 v2, float tmax, out float t) 
 float edge_function(vec2 b, vec2 c) {
     precise float w = c.y * b.x;
     precise float f = fma(c.x, b.y, -w) + fma(-c.y, b.x, w);
-#ifdef HVK_FP64
-    // An exact 0 may be a tie, an underflow or (with an unfused fma) a lost difference: the
-    // products of two floats are exact in double, so one rounding of their difference gives the
-    // sign (Woop et al., section 3.3).
-    if (f == 0.0) f = float(double(c.x) * double(b.y) - double(c.y) * double(b.x));
-#endif
     return f;
 }
+
+#ifdef HVK_FP64
+// An exact 0 may be a tie, an underflow or (with an unfused fma) a lost difference: the products
+// of two floats are exact in double, so one rounding of their difference gives the sign (Woop et
+// al., section 3.3).
+float edge_function_fp64(vec2 b, vec2 c) { return float(double(c.x) * double(b.y) - double(c.y) * double(b.x)); }
+#endif
 
 // Woop, Benthin & Wald 2013, "Watertight Ray/Triangle Intersection" (JCGT 2(1)): translate to
 // the origin, shear so the ray is the +z axis, and test the 2D edge functions' signs.
@@ -80,6 +81,16 @@ bool hit_triangle_watertight(Ray r, vec3 v0, vec3 v1, vec3 v2, float tmax, out f
     precise vec2 b2 = vec2(b[kx] - r.shear.x * b[kz], b[ky] - r.shear.y * b[kz]);
     precise vec2 c2 = vec2(c[kx] - r.shear.x * c[kz], c[ky] - r.shear.y * c[kz]);
     float eu = edge_function(b2, c2), ev = edge_function(c2, a2), ew = edge_function(a2, b2);
+#ifdef HVK_FP64
+    // One branch around the three recomputes: lavapipe turns a small `if` into a select, so an
+    // `if` per edge function ran the double-precision products in every triangle test of every
+    // lane (the JIT profile in docs/results.md). Exact zeros are rare: the branch is almost never taken.
+    if (eu == 0.0 || ev == 0.0 || ew == 0.0) {
+        if (eu == 0.0) eu = edge_function_fp64(b2, c2);
+        if (ev == 0.0) ev = edge_function_fp64(c2, a2);
+        if (ew == 0.0) ew = edge_function_fp64(a2, b2);
+    }
+#endif
     // Mixed signs: outside. Zeros count as inside, so a ray through an edge or a vertex hits
     // every triangle around it.
     if ((eu < 0.0 || ev < 0.0 || ew < 0.0) && (eu > 0.0 || ev > 0.0 || ew > 0.0)) return false;
