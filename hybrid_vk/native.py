@@ -346,7 +346,7 @@ def _load() -> ctypes.CDLL:
         "hvk_set_scene": ([vp, _F32P, _F32P, _F32P, c_u32, _F32P, _U32P, c_u32, c_u32, _F64P], c_int),
         "hvk_scene_stats_get": ([vp, ctypes.POINTER(_SceneStats)], c_int),
         "hvk_bvh_build": ([_F32P, c_u32, _F32P, c_u32, _U32P, ctypes.POINTER(_BvhInfo)], c_int),
-        "hvk_bvh_thread": ([_F32P, c_u32, _F32P, _U32P, c_u32, _F32P, _U32P], c_int),
+        "hvk_bvh_thread": ([_F32P, c_u32, _F32P, _F32P, c_u32, _U32P], c_int),
         "hvk_configure": ([vp, ctypes.POINTER(_Config), _F64P], c_int),
         "hvk_render": ([vp, c_u32, ctypes.POINTER(_FrameTiming)], c_int),
         "hvk_count_tests": ([vp, _U64P, _U64P, _U64P, _U64P], c_int),
@@ -562,45 +562,29 @@ def build_bvh(triangles: npt.NDArray[np.float32]) -> BvhArrays:
     return BvhArrays(nodes, nodes.view(np.uint32), order, info.depth, info.max_depth, info.leaf_count, info.build_ms)
 
 
-@dataclass(frozen=True)
-class ThreadedBvh:
-    """A tree threaded for a light (layouts.hpp BvhThreadEntry): the nodes with each interior child's
-    entry texel in its max.w; the entries (E, 4) uint32, entry k at texel 4 N + k behind the nodes;
-    and the grid their boxes are quantized to."""
-
-    nodes: npt.NDArray[np.float32]
-    entries: npt.NDArray[np.uint32]
-    grid_origin: npt.NDArray[np.float32]
-    grid_step: npt.NDArray[np.float32]
-
-    def boxes(self) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
-        """Each entry's box (E, 3) low and high corners, formed as bvh.glsl forms them: origin +
-        float(index) * step in float32, two roundings."""
-        lo_q = (self.entries[:, :3] & 0xFFFF).astype(np.float32)
-        hi_q = (self.entries[:, :3] >> 16).astype(np.float32)
-        return self.grid_origin + lo_q * self.grid_step, self.grid_origin + hi_q * self.grid_step
-
-
-def thread_bvh(nodes: npt.NDArray[np.float32], light: npt.ArrayLike) -> ThreadedBvh:
-    """The nodes threaded for `light` as a configuration threads them."""
+def thread_bvh(
+    nodes: npt.NDArray[np.float32], light: npt.ArrayLike
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+    """The nodes threaded for `light` as a configuration threads them: the nodes with each interior
+    child's entry texel in its max.w, and the threaded entries (E, 2, 4) float32 (layouts.hpp
+    BvhThreadEntry), whose texels follow the nodes' (entry k at texel 4 N + 2 k)."""
     lib = _load()
     out = np.ascontiguousarray(nodes, dtype=np.float32).copy()
     where = np.ascontiguousarray(np.asarray(light, dtype=np.float32).reshape(3))
     count = ctypes.c_uint32()
     _check(
         lib.hvk_bvh_thread(
-            _ptr(out, ctypes.c_float), len(out), _ptr(where, ctypes.c_float), None, 0, None, ctypes.byref(count)
+            _ptr(out, ctypes.c_float), len(out), _ptr(where, ctypes.c_float), None, 0, ctypes.byref(count)
         )
     )
-    entries = np.empty((count.value, 4), dtype=np.uint32)
-    grid = np.zeros(6, dtype=np.float32)
+    entries = np.empty((count.value, 2, 4), dtype=np.float32)
     _check(
         lib.hvk_bvh_thread(
-            _ptr(out, ctypes.c_float), len(out), _ptr(where, ctypes.c_float), _ptr(entries, ctypes.c_uint32),
-            len(entries), _ptr(grid, ctypes.c_float), ctypes.byref(count),
+            _ptr(out, ctypes.c_float), len(out), _ptr(where, ctypes.c_float), _ptr(entries, ctypes.c_float),
+            len(entries), ctypes.byref(count),
         )
     )  # fmt: skip
-    return ThreadedBvh(out, entries, grid[:3].copy(), grid[3:].copy())
+    return out, entries
 
 
 @dataclass(frozen=True)

@@ -136,24 +136,21 @@ int hvk_bvh_build(const float* positions, uint32_t count, float* nodes, uint32_t
     });
 }
 
-int hvk_bvh_thread(float* nodes, uint32_t node_count, const float* light, uint32_t* entries, uint32_t capacity,
-                   float* grid, uint32_t* entry_count) {
+int hvk_bvh_thread(float* nodes, uint32_t node_count, const float* light, float* entries, uint32_t capacity,
+                   uint32_t* entry_count) {
     return guarded([&] {
         need(nodes, "nodes");
         need(light, "light");
         need(entry_count, "entry_count");
         std::vector<hvk::BvhNode> tree(node_count);
         std::memcpy(tree.data(), nodes, tree.size() * sizeof(hvk::BvhNode));
-        const hvk::ThreadedBvh threaded = hvk::thread_bvh(tree, {light[0], light[1], light[2]});
-        *entry_count = uint32_t(threaded.entries.size());
+        const std::vector<hvk::BvhThreadEntry> threaded = hvk::thread_bvh(tree, {light[0], light[1], light[2]});
+        *entry_count = uint32_t(threaded.size());
         if (entries == nullptr) return;
-        need(grid, "grid");
-        if (capacity < threaded.entries.size())
+        if (capacity < threaded.size())
             hvk::fail(HVK_ERROR_INVALID_ARGUMENT, "entry capacity " + std::to_string(capacity) + " < " +
-                                                      std::to_string(threaded.entries.size()) + " entries");
-        std::memcpy(entries, threaded.entries.data(), threaded.entries.size() * sizeof(hvk::BvhThreadEntry));
-        std::memcpy(grid, threaded.grid.origin.data(), 3 * sizeof(float));
-        std::memcpy(grid + 3, threaded.grid.step.data(), 3 * sizeof(float));
+                                                      std::to_string(threaded.size()) + " entries");
+        std::memcpy(entries, threaded.data(), threaded.size() * sizeof(hvk::BvhThreadEntry));
         std::memcpy(nodes, tree.data(), tree.size() * sizeof(hvk::BvhNode));
     });
 }

@@ -70,17 +70,17 @@ Buffer make_uploaded_buffer(const Context& ctx, const void* data, VkDeviceSize s
 }
 
 namespace {
-constexpr VkDeviceSize kTexelBytes = 16;  // RGBA32F, RGBA32UI
+constexpr VkDeviceSize kTexelBytes = 16;  // RGBA32F
 }
 
 bool texel_view_whole(const Context& ctx, const Buffer& buffer) {
     return buffer.size / kTexelBytes <= ctx.info().max_texel_buffer_elements;
 }
 
-UniqueBufferView make_texel_view(const Context& ctx, const Buffer& buffer, VkFormat format) {
+UniqueBufferView make_texel_view(const Context& ctx, const Buffer& buffer) {
     VkBufferViewCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
     info.buffer = buffer.buffer;
-    info.format = format;
+    info.format = VK_FORMAT_R32G32B32A32_SFLOAT;
     info.offset = 0;
     info.range = std::min<VkDeviceSize>(buffer.size / kTexelBytes, ctx.info().max_texel_buffer_elements) * kTexelBytes;
     VkBufferView view = VK_NULL_HANDLE;

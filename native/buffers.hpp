@@ -65,12 +65,10 @@ struct Image {
     MemoryTicket ticket;
 };
 
-// An RGBA32F (or another 16-byte format's) view of the buffer for a uniform texel buffer binding:
-// of all of it where the device's maxTexelBufferElements allows, else of its first so many texels
-// (bound, never read: the configuration must then read the buffer as storage; texel_view_whole
-// says which).
-UniqueBufferView make_texel_view(const Context& ctx, const Buffer& buffer,
-                                 VkFormat format = VK_FORMAT_R32G32B32A32_SFLOAT);
+// An RGBA32F view of the buffer for a uniform texel buffer binding: of all of it where the
+// device's maxTexelBufferElements allows, else of its first so many texels (bound, never read:
+// the configuration must then read the buffer as storage; texel_view_whole says which).
+UniqueBufferView make_texel_view(const Context& ctx, const Buffer& buffer);
 bool texel_view_whole(const Context& ctx, const Buffer& buffer);
 
 // Refuses (HVK_ERROR_UNSUPPORTED, naming it) an image the device cannot make: beyond the format's

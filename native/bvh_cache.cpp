@@ -80,22 +80,17 @@ void ensure_bvh_nodes(const Context& ctx, SceneBuffers& s, const std::array<floa
     SceneBuffers::BvhBuffers& b = *s.bvh;
     if (b.threaded && b.threaded_light == light) return;
     b.threaded = false;  // until the new buffer and its view exist (a failed upload leaves none bound)
-    // The nodes, then the threaded entries: one buffer, viewed as RGBA32F texels for the nodes and as
-    // RGBA32UI for the entries (layouts.hpp BvhThreadEntry).
+    // The nodes, then the threaded entries: one buffer, one binding (layouts.hpp BvhThreadEntry).
     std::vector<BvhNode> nodes = b.host->nodes;
-    const ThreadedBvh threaded = thread_bvh(nodes, light);
-    std::vector<Vec4> texels(4 * nodes.size() + threaded.entries.size());
-    static_assert(sizeof(BvhNode) == 4 * sizeof(Vec4) && sizeof(BvhThreadEntry) == sizeof(Vec4));
-    std::memcpy(texels.data(), nodes.data(), nodes.size() * sizeof(BvhNode));
-    std::memcpy(texels.data() + 4 * nodes.size(), threaded.entries.data(),
-                threaded.entries.size() * sizeof(BvhThreadEntry));
+    const std::vector<BvhThreadEntry> threaded = thread_bvh(nodes, light);
+    std::vector<Vec4> texels;
+    texels.reserve(4 * nodes.size() + 2 * threaded.size());
+    for (const BvhNode& n : nodes) texels.insert(texels.end(), {n.left_min, n.left_max, n.right_min, n.right_max});
+    for (const BvhThreadEntry& e : threaded) texels.insert(texels.end(), {e.min, e.max});
     b.node_texels = {};
-    b.entry_texels = {};
     b.nodes = make_uploaded_buffer(ctx, texels.data(), texels.size() * sizeof(Vec4),
                                    VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
     b.node_texels = make_texel_view(ctx, b.nodes);
-    b.entry_texels = make_texel_view(ctx, b.nodes, VK_FORMAT_R32G32B32A32_UINT);
-    b.thread_grid = threaded.grid;
     b.node_texels_whole = texel_view_whole(ctx, b.nodes);
     b.stats.bytes = b.host->stats.bytes - nodes.size() * sizeof(BvhNode) + texels.size() * sizeof(Vec4);
     b.threaded_light = light;

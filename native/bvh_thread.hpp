@@ -10,26 +10,11 @@
 
 namespace hvk {
 
-// The grid the entries' boxes are quantized to: origin + float(index) * step, index in
-// [0, HVK_BVH_THREAD_GRID_MAX] on each axis, covering the root entry's box.
-struct BvhThreadGrid {
-    std::array<float, 3> origin{}, step{};
-};
-
-struct ThreadedBvh {
-    std::vector<BvhThreadEntry> entries;
-    BvhThreadGrid grid;
-};
-
-// Entries depth first from a root entry whose box bounds the root's children, every box its node's
-// quantized outward: the grid box holds the node box's bits, as bvh.glsl computes it. Of two
-// children, the one whose box centre lies nearer `light` is walked first: an any-hit walk stops at
-// its first blocker, and counted on the thesis room (results/bvh-thread-order-counts.csv) that
-// child holds one more often. Writes each interior child's entry texel into its max.w in `nodes`
-// (where bundle traversal reads its entry). No entries for a tree without triangles.
-ThreadedBvh thread_bvh(std::vector<BvhNode>& nodes, const std::array<float, 3>& light);
-
-// A grid coordinate as bvh.glsl forms it (two roundings, no fused multiply-add).
-float grid_coordinate(float origin, float step, uint32_t index);
+// Entries depth first from a root entry whose box bounds the root's children, every box with the
+// bits of its copy in `nodes`. Of two children, the one whose box centre lies nearer `light` is
+// walked first: an any-hit walk stops at its first blocker, and counted on the thesis room
+// (results/bvh-thread-order-counts.csv) that child holds one more often. Writes each interior child's entry texel into
+// its max.w in `nodes` (where bundle traversal reads its entry). Empty for a tree without triangles.
+std::vector<BvhThreadEntry> thread_bvh(std::vector<BvhNode>& nodes, const std::array<float, 3>& light);
 
 }  // namespace hvk

@@ -48,16 +48,11 @@ FrameParams frame_params(const hvk_config& c, const SceneBuffers& scene, bool sk
     p.light = {c.light_center[0], c.light_center[1], c.light_center[2], c.light_radius};
     p.shading = {c.ambient, c.diffuse, c.specular, c.shininess};
     p.dims = {c.width, c.height, c.seed, scene.triangle_count};
-    const uint32_t thread_root = scene.bvh ? 4 * scene.bvh->stats.nodes : 0;  // layouts.hpp BvhThreadEntry: behind the nodes
+    const uint32_t thread_root = scene.bvh ? 4 * scene.bvh->stats.nodes : 0;  // layouts.hpp BvhThreadEntry
     p.counts = {scene.object_count, skip_enclosure ? scene.enclosure_triangles : 0, scene.enclosure_triangles,
                 thread_root};
     p.ray = {c.shadow_offset, scene.ulp_origin_offset, scene.ulp_origin_threshold, 0};
     if (map != nullptr) p.map = {1.0f / map->far, float(c.map_size), map->nearest, c.map_bias};
-    if (scene.bvh) {
-        const BvhThreadGrid& g = scene.bvh->thread_grid;
-        p.thread_origin = {g.origin[0], g.origin[1], g.origin[2], 0};
-        p.thread_step = {g.step[0], g.step[1], g.step[2], 0};
-    }
     return p;
 }
 

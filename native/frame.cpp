@@ -105,7 +105,6 @@ void bind_scene(const SceneBuffers& scene, uint32_t accel, Resources& r) {
         r.buffer(HVK_BINDING_BVH_NODES, scene.bvh->nodes.buffer);
         r.buffer(HVK_BINDING_BVH_IDS, scene.bvh->ids.buffer);
         r.texels(HVK_BINDING_BVH_TEXELS, scene.bvh->node_texels);
-        r.texels(HVK_BINDING_BVH_ENTRIES, scene.bvh->entry_texels);
     }
     if (accel == HVK_ACCEL_RAYQUERY) {
         r.accel(HVK_BINDING_TLAS, scene.ray_query->top.get());

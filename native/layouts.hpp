@@ -27,10 +27,8 @@ struct FrameParams {
                    // texel
     Vec4 ray;      // shadow-ray origin: fixed offset; ulp rule's absolute offset and its threshold
     Vec4 map;      // shadow map (0 with rays): 1 / far, face size in texels, nearest blocker distance, bias
-    Vec4 thread_origin;  // xyz: the threaded entries' grid origin (BvhThreadEntry)
-    Vec4 thread_step;    // xyz: its step per grid index
 };
-static_assert(sizeof(FrameParams) == 64 + 12 * 16, "FrameParams must match frame.glsl");
+static_assert(sizeof(FrameParams) == 64 + 10 * 16, "FrameParams must match frame.glsl");
 static_assert(offsetof(FrameParams, eye) == 64 && offsetof(FrameParams, dims) == 160 &&
                   offsetof(FrameParams, ray) == 192,
               "FrameParams member offsets must match frame.glsl");
@@ -69,19 +67,12 @@ static_assert(sizeof(BvhNode) == 64, "BvhNode is 4 vec4 in bvh.glsl");
 // skip pointers), one box per entry in depth-first order behind the BvhNodes in the same buffer.
 // A walk that enters an interior box goes on to the next entry (its first child), one that misses
 // it jumps to its skip texel (past its subtree); after a leaf it goes on to the next entry.
-// One RGBA32UI texel an entry, so that a walk step is one fetch: on lavapipe a texel fetch is a
-// function call, and two of them were 15 % of the step-10 shadow pass (docs/results.md, "A JIT
-// profile"). The box is quantized outward to a grid of 2^16 - 1 steps over the root entry's box
-// (FrameParams thread_origin, thread_step; bvh_thread.hpp BvhThreadGrid):
-//   box[i]: axis i's low grid index | high grid index << 16, where the box is
-//     thread_origin + float(index) * thread_step (two float roundings, as bvh.glsl computes it);
-//   ref: the skip texel (interior), or HVK_BVH_LEAF_BIT | count << HVK_BVH_THREAD_COUNT_SHIFT |
-//     first triangle (leaf).
+//   min.xyz / max.xyz: the box, with the same bits as in its parent's BvhNode; min.w: the skip
+//   texel (interior), or HVK_BVH_LEAF_BIT | first triangle (leaf); max.w: the leaf triangle count.
 struct BvhThreadEntry {
-    uint32_t box[3];
-    uint32_t ref;
+    Vec4 min, max;
 };
-static_assert(sizeof(BvhThreadEntry) == 16, "BvhThreadEntry is 1 uvec4 in bvh.glsl");
+static_assert(sizeof(BvhThreadEntry) == 32, "BvhThreadEntry is 2 vec4 in bvh.glsl");
 
 struct TriShading {  // 32 bytes
     Vec4 normal, albedo;

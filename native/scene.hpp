@@ -10,7 +10,6 @@
 #include "backfaces.hpp"
 #include "buffers.hpp"
 #include "bvh.hpp"
-#include "bvh_thread.hpp"
 #include "context.hpp"
 #include "layouts.hpp"
 
@@ -48,14 +47,13 @@ struct SceneBuffers {
     struct BvhBuffers {
         Buffer nodes, triangles, ids;
         std::vector<uint32_t> host_ids;  // the ids buffer's contents: leaf position -> scene triangle
-        UniqueBufferView node_texels, entry_texels, triangle_texels;  // entries: the same buffer as RGBA32UI
+        UniqueBufferView node_texels, triangle_texels;
         bool node_texels_whole = false, triangle_texels_whole = false;
         BvhStats stats;
         bool reused = false;                    // taken from the renderer's cache rather than built for this scene
         std::shared_ptr<const Bvh> host;        // the built tree, threaded again for another light
         std::array<float, 3> threaded_light{};  // the light `nodes` are threaded for (bvh_thread.hpp)
         bool threaded = false;
-        BvhThreadGrid thread_grid;  // the threaded entries' box grid (FrameParams thread_origin, thread_step)
     };
     std::unique_ptr<BvhBuffers> bvh;                // bvh_cache.hpp ensure_bvh
     std::unique_ptr<RayQueryStructures> ray_query;  // accel_structure.hpp ensure_ray_query

@@ -7,7 +7,7 @@
 // field holds its threaded entry's texel. The stack walk serves closest-hit rays (leaves tested as
 // soon as their box is hit; of two interior children the nearer is visited first and the other
 // pushed) and the certainly-lit cone (cone.glsl); any-hit rays walk the threaded entries behind the
-// nodes, one uint texel each (bvh_thread_walk, native/layouts.hpp BvhThreadEntry).
+// nodes (bvh_thread_walk, native/bvh_thread.hpp).
 // The stack depth is guaranteed by the builder (native/bvh.hpp kBvhMaxDepth = HVK_BVH_STACK).
 #include "frame.glsl"
 #include "ranges.glsl"
@@ -15,16 +15,12 @@
 
 layout(set = 0, binding = HVK_BINDING_BVH_NODES, std430) readonly buffer BvhNodes { vec4 bvh[]; };
 layout(set = 0, binding = HVK_BINDING_BVH_TEXELS) uniform textureBuffer bvh_texels;  // the same, 4 texels a node
-layout(set = 0, binding = HVK_BINDING_BVH_ENTRIES) uniform utextureBuffer bvh_entries;  // the same, as uint
 
 const float BVH_MISS = 3.0e38;
 
 // NODE_FETCH picks where nodes are read from; texel fetches measured faster on lavapipe
 // (native/layouts.hpp BvhNode).
 vec4 bvh_texel(uint i) { return NODE_FETCH == HVK_FETCH_TEXEL ? texelFetch(bvh_texels, int(i)) : bvh[i]; }
-uvec4 bvh_entry(uint i) {
-    return NODE_FETCH == HVK_FETCH_TEXEL ? texelFetch(bvh_entries, int(i)) : floatBitsToUint(bvh[i]);
-}
 
 struct BvhNodePair {
     vec3 lmin, lmax, rmin, rmax;  // the two child boxes
@@ -123,31 +119,23 @@ bool bvh_walk(const uint query, uint start, Ray r, vec3 inv_d, LightCone k, bool
 // The any-hit walk, order-free and without a stack (Smits 1998, skip pointers; native/layouts.hpp
 // BvhThreadEntry): from the threaded entry at texel `start` (frame.counts.w: the root) through its
 // subtree. One box per step, the next entry where it is entered or a leaf, its skip where it is
-// missed. Each box is the pair walk's quantized outward, one texel a step: a step may enter a box
-// that the pair walk misses, never the reverse, and no triangle in a box the slab test misses can
-// be hit (see BOX_FAR_SCALE), so the walk finds the same hits in the same order.
+// missed. The slab test and boxes are the pair walk's, so it tests the same leaves.
 bool bvh_thread_walk(uint start, Ray r, vec3 inv_d, inout float tmax, inout uint hit_tri, inout bool found,
                      inout uint tests, out bool exhausted) {
-    uint ref = bvh_entry(start).w;
-    uint end = (ref & HVK_BVH_LEAF_BIT) != 0u ? start + 1u : ref;
+    uint ref = floatBitsToUint(bvh_texel(start).w);
+    uint end = (ref & HVK_BVH_LEAF_BIT) != 0u ? start + 2u : ref;
     uint t = start;
     exhausted = false;
-    // Read once: lavapipe bounds-checks every uniform read, in the loop too.
-    vec3 grid_origin = frame.thread_origin.xyz, grid_step = frame.thread_step.xyz;
     while (true) {
-        uvec4 e = bvh_entry(t);
-        // `precise`: the two roundings the host's quantization assumed (bvh_thread.cpp grid_coordinate).
-        precise vec3 lo = grid_origin + vec3(e.xyz & 0xffffu) * grid_step;
-        precise vec3 hi = grid_origin + vec3(e.xyz >> 16u) * grid_step;
+        vec4 lo = bvh_texel(t), hi = bvh_texel(t + 1u);
         if (COUNT_TESTS) g_box_tests++;
-        bool enter = box_entry(r.o, inv_d, lo, hi, tmax) < BVH_MISS;
-        ref = e.w;
+        bool enter = box_entry(r.o, inv_d, lo.xyz, hi.xyz, tmax) < BVH_MISS;
+        ref = floatBitsToUint(lo.w);
         bool leaf = (ref & HVK_BVH_LEAF_BIT) != 0u;
         if (enter && leaf &&
-            test_range(r, ref & HVK_BVH_THREAD_FIRST_MASK, (ref & ~HVK_BVH_LEAF_BIT) >> HVK_BVH_THREAD_COUNT_SHIFT,
-                       true, tmax, hit_tri, found, tests))
+            test_range(r, ref & ~HVK_BVH_LEAF_BIT, floatBitsToUint(hi.w), true, tmax, hit_tri, found, tests))
             return true;
-        t = enter || leaf ? t + 1u : ref;
+        t = enter || leaf ? t + 2u : ref;
         if (t >= end) {
             exhausted = true;
             break;

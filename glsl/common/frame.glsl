@@ -22,8 +22,6 @@ struct FrameParams {
                         // distance from the light's centre times x), y texels along a face, z the
                         // nearest distance any map geometry has from the centre, w the lookup's
                         // normal offset in texel footprints
-    vec4 thread_origin; // xyz: the BVH threaded entries' box grid: origin + index * step
-    vec4 thread_step;   // (native/layouts.hpp BvhThreadEntry)
 };
 
 layout(set = 0, binding = HVK_BINDING_FRAME, std140) uniform Frame { FrameParams frame; };

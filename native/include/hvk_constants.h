@@ -5,7 +5,7 @@
 #define HVK_CONSTANTS_H
 
 /* Bumped whenever a struct of hybridvk.h or a value here changes meaning; checked at load. */
-#define HVK_ABI_VERSION 10
+#define HVK_ABI_VERSION 9
 
 /* Status codes of every hvk_* call. */
 #define HVK_OK 0
@@ -132,8 +132,7 @@
 #define HVK_BINDING_DENOISED 21    /* r32f image: the denoised shadow factor the composite reads (denoise on) */
 #define HVK_BINDING_DENOISE_A 22   /* rgba32f image: the denoiser's intermediate results */
 #define HVK_BINDING_DENOISE_B 23   /* rgba32f image: the same, the other of a ping-pong pair */
-#define HVK_BINDING_BVH_ENTRIES 24 /* uniform texel buffer: the BVH threaded entries, 1 RGBA32UI texel each */
-#define HVK_BINDING_COUNT 25
+#define HVK_BINDING_COUNT 24
 
 /* Specialization constant ids of the ray passes (glsl/common/spec.glsl). */
 #define HVK_SPEC_SPP 0
@@ -187,11 +186,6 @@
 #define HVK_LANE_SLOTS 1024          /* shared-memory slots of the shadow pass with sample lanes */
 #define HVK_BVH_STACK 64             /* the traversal's stack; the builder never makes a deeper tree */
 #define HVK_BVH_LEAF_BIT 0x80000000u /* marks a BVH child reference as a leaf */
-/* A threaded entry's leaf reference (native/layouts.hpp BvhThreadEntry): the leaf bit, its triangle
- * count from this bit up (the builder's leaves hold at most 8), its first triangle below. */
-#define HVK_BVH_THREAD_COUNT_SHIFT 27
-#define HVK_BVH_THREAD_FIRST_MASK 0x07ffffffu
-#define HVK_BVH_THREAD_GRID_MAX 65535u /* a threaded entry's grid indices: 16 bits an axis and bound */
 #define HVK_MAX_SPP 65536
 /* Bundle traversal's defaults, measured (results/bundle-capacity.csv, bundle-rows.csv): 64 leaves
  * (16-256 within 10 %, 64 fastest at step 5), 8 rows, an 8 x 8 tile on 8-lane subgroups (1.4x faster

@@ -180,11 +180,10 @@ HVK_API int hvk_bvh_build(const float* positions, uint32_t count, float* nodes, 
                           hvk_bvh_info* info);
 /* Threads built nodes (node_count, 4, 4) for the light at light[0..3) as a configuration does (the
  * any-hit walk's order): entry_count gets the number of entries; when entries is not NULL, the
- * entries (entry_count, 4) uint32 go to entries[0 .. capacity), their grid (origin xyz, step xyz) to
- * grid[0..6), and the nodes are rewritten in place with each interior child's max.w its entry's
- * texel. */
-HVK_API int hvk_bvh_thread(float* nodes, uint32_t node_count, const float* light, uint32_t* entries, uint32_t capacity,
-                           float* grid, uint32_t* entry_count);
+ * entries (entry_count, 2, 4) go to entries[0 .. capacity) and the nodes are rewritten in place
+ * with each interior child's max.w its entry's texel. */
+HVK_API int hvk_bvh_thread(float* nodes, uint32_t node_count, const float* light, float* entries, uint32_t capacity,
+                           uint32_t* entry_count);
 /* The checks hvk_configure makes before it allocates anything (input ranges, the device's limits,
  * the loop cap, image sizes), for the current scene: HVK_OK when it would be accepted. */
 HVK_API int hvk_check_config(hvk_context* ctx, const hvk_config* cfg);

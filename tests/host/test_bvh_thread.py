@@ -1,8 +1,8 @@
 """The threaded BVH (native/bvh_thread.cpp) through hvk_bvh_thread, no device: the order-free walk
-over its entries (glsl/common/bvh.glsl bvh_thread_walk) reaches every leaf that the pair walk
-reaches under any box test that holds for every box containing a box it holds for (box overlap),
-and no leaf the pair walk misses by more than a grid step; each entry's box, as the shader forms it,
-holds its node's box within a grid step; and of two children the one nearer the light comes first."""
+over its entries (glsl/common/bvh.glsl bvh_thread_walk) reaches exactly the leaves that the pair
+walk reaches under any box test that holds for every box containing a box it holds for (box
+overlap), each entry carries its node's box bits, and of two children the one nearer the light
+comes first."""
 
 from __future__ import annotations
 
@@ -11,12 +11,10 @@ import numpy.typing as npt
 import pytest
 from support import degenerate_triangles
 
-from hybrid_vk.native import NativeError, ThreadedBvh, build_bvh, thread_bvh
+from hybrid_vk.native import NativeError, build_bvh, thread_bvh
 from hybrid_vk.scene import LIGHT_CENTER, thesis_scene
 
 LEAF = 0x80000000
-COUNT_SHIFT = 27
-FIRST_MASK = (1 << COUNT_SHIFT) - 1
 Query = tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]
 
 
@@ -43,22 +41,22 @@ def pair_leaves(nodes: npt.NDArray[np.float32], q: Query) -> set[tuple[int, int]
     return found
 
 
-def thread_leaves(base: int, tb: ThreadedBvh, q: Query) -> tuple[list[tuple[int, int]], int]:
+def thread_leaves(base: int, entries: npt.NDArray[np.float32], q: Query) -> tuple[list[tuple[int, int]], int]:
     """The leaves the threaded walk from the root entry reaches, in order, and its step count."""
-    lo, hi = tb.boxes()
+    bits = entries.view(np.uint32)
     found: list[tuple[int, int]] = []
     t, steps = base, 0
-    end = int(tb.entries[0, 3])
+    end = int(bits[0, 0, 3])
     while t < end:
-        k = t - base
-        assert 0 <= k < len(tb.entries), f"texel {t} is not an entry"
+        k = (t - base) // 2
+        assert 0 <= k < len(entries) and (t - base) % 2 == 0, f"texel {t} is not an entry"
         steps += 1
-        assert steps <= len(tb.entries), "the walk visits an entry twice"
-        ref = int(tb.entries[k, 3])
-        enter = overlaps(lo[k], hi[k], q)
+        assert steps <= len(entries), "the walk visits an entry twice"
+        ref = int(bits[k, 0, 3])
+        enter = overlaps(entries[k, 0, :3], entries[k, 1, :3], q)
         if enter and ref & LEAF:
-            found.append((ref & FIRST_MASK, (ref & ~LEAF) >> COUNT_SHIFT))
-        t = t + 1 if enter or ref & LEAF else ref
+            found.append((ref & ~LEAF, int(bits[k, 1, 3])))
+        t = t + 2 if enter or ref & LEAF else ref
     return found, steps
 
 
@@ -76,73 +74,52 @@ def queries(tris: npt.NDArray[np.float32], count: int, seed: int) -> list[Query]
     return out
 
 
-def slot_boxes(nodes: npt.NDArray[np.float32], tb: ThreadedBvh) -> npt.NDArray[np.float32]:
-    """Each entry's node box (E, 2, 3): the child slot's whose max.w names it (interior) or whose
-    leaf it is, the root entry's the union of the root's children."""
-    base, nbits = 4 * len(nodes), nodes.view(np.uint32)
-    leaf_entry = {
-        (int(r) & FIRST_MASK, (int(r) & ~LEAF) >> COUNT_SHIFT): k for k, r in enumerate(tb.entries[:, 3]) if r & LEAF
-    }
-    out = np.full((len(tb.entries), 2, 3), np.nan, np.float32)
-    for n in range(len(nodes)):
-        for side in (0, 1):
-            ref, w = int(nbits[n, 2 * side, 3]), int(nbits[n, 2 * side + 1, 3])
-            if ref & LEAF and w == 0:
-                continue
-            k = leaf_entry[(ref & ~LEAF, w)] if ref & LEAF else w - base
-            assert 0 < k < len(tb.entries), f"node {n} names entry texel {w}"
-            out[k] = nodes[n, 2 * side : 2 * side + 2, :3]
-    kids = nodes[0].reshape(2, 2, 4)[:, :, :3][[s for s in (0, 1) if not (nbits[0, 2 * s, 3] == LEAF and nbits[0, 2 * s + 1, 3] == 0)]]
-    out[0] = kids[:, 0].min(axis=0), kids[:, 1].max(axis=0)
-    assert not np.isnan(out).any(), "an entry that no child slot names"
-    return out
-
-
 def check_threading(tris: npt.NDArray[np.float32], light: npt.ArrayLike, seed: int = 1) -> None:
     bvh = build_bvh(tris)
-    tb = thread_bvh(bvh.nodes, light)
-    nodes = tb.nodes
+    nodes, entries = thread_bvh(bvh.nodes, light)
     base = 4 * len(nodes)
     leaves = pair_leaves(nodes, (np.full(3, -np.inf, np.float32), np.full(3, np.inf, np.float32)))
     if not leaves:
-        assert len(tb.entries) == 0
+        assert len(entries) == 0
         return
-    nbits = nodes.view(np.uint32)
+    ebits, nbits = entries.view(np.uint32), nodes.view(np.uint32)
     # Every child slot but an empty leaf has one entry, and the root one more.
     empty = sum(
         1 for n in range(len(nodes)) for s in (0, 1) if nbits[n, 2 * s, 3] == LEAF and nbits[n, 2 * s + 1, 3] == 0
     )
-    assert len(tb.entries) == 1 + 2 * len(nodes) - empty
-    # Each entry's box, as the shader forms it, holds its node's box, and by at most a grid step
-    # (two where a coordinate's rounding lands on the step's edge).
-    exact = slot_boxes(nodes, tb)
-    lo, hi = tb.boxes()
-    assert (lo <= exact[:, 0]).all() and (hi >= exact[:, 1]).all()
-    slack = 2 * tb.grid_step
-    assert (exact[:, 0] - lo <= slack).all() and (hi - exact[:, 1] <= slack).all()
-    # Under box overlap, the threaded walk reaches every leaf the pair walk does, each once, and
-    # none that the pair walk misses with the query grown by the slack.
+    assert len(entries) == 1 + 2 * len(nodes) - empty
+    for n in range(len(nodes)):
+        for side in (0, 1):
+            ref, w = int(nbits[n, 2 * side, 3]), int(nbits[n, 2 * side + 1, 3])
+            if ref & LEAF:
+                continue
+            k = (w - base) // 2
+            assert w >= base and (w - base) % 2 == 0 and k < len(entries), f"node {n} names entry texel {w}"
+            assert (ebits[k, 0, :3] == nbits[n, 2 * side, :3]).all() and (
+                ebits[k, 1, :3] == nbits[n, 2 * side + 1, :3]
+            ).all()
+    # Under box overlap, the walks reach the same leaves, the threaded one each once.
     for q in queries(tris, 40, seed):
-        found, steps = thread_leaves(base, tb, q)
+        found, steps = thread_leaves(base, entries, q)
         assert len(found) == len(set(found))
-        assert pair_leaves(nodes, q) <= set(found) <= pair_leaves(nodes, (q[0] - slack, q[1] + slack))
+        assert set(found) == pair_leaves(nodes, q)
     # Everything entered: every entry once, in order.
-    found, steps = thread_leaves(base, tb, queries(tris, 0, seed)[0])
-    assert steps == len(tb.entries) and set(found) == leaves
-    # Nearer the light first (by the node boxes, as the threader chose): an interior entry's first
-    # child is entry k + 1, its second follows the first's subtree.
+    found, steps = thread_leaves(base, entries, queries(tris, 0, seed)[0])
+    assert steps == len(entries) and set(found) == leaves
+    # Nearer the light first: an interior entry's first child is entry k + 1, its second follows
+    # the first's subtree.
     centre = np.asarray(light, dtype=np.float32)
 
     def distance(k: int) -> float:
-        return float(np.sum((0.5 * (exact[k, 0] + exact[k, 1]) - centre) ** 2))
+        return float(np.sum((0.5 * (entries[k, 0, :3] + entries[k, 1, :3]) - centre) ** 2))
 
-    for k in range(len(tb.entries)):
-        ref = int(tb.entries[k, 3])
-        if ref & LEAF or k + 1 >= len(tb.entries):
+    for k in range(len(entries)):
+        ref = int(ebits[k, 0, 3])
+        if ref & LEAF or k + 1 >= len(entries):
             continue
         first = k + 1
-        first_end = first + 1 if tb.entries[first, 3] & LEAF else int(tb.entries[first, 3]) - base
-        if base + first_end < ref:  # a second child
+        first_end = first + 1 if ebits[first, 0, 3] & LEAF else (int(ebits[first, 0, 3]) - base) // 2
+        if base + 2 * first_end < ref:  # a second child
             assert distance(first) <= distance(first_end)
 
 
@@ -154,8 +131,8 @@ def test_threading_thesis(step: int) -> None:
 def test_threading_follows_the_light() -> None:
     tris = thesis_scene(3).triangles()
     bvh = build_bvh(tris)
-    near_one = thread_bvh(bvh.nodes, LIGHT_CENTER).entries
-    near_other = thread_bvh(bvh.nodes, (-3.5, 0.5, 1.5)).entries
+    _, near_one = thread_bvh(bvh.nodes, LIGHT_CENTER)
+    _, near_other = thread_bvh(bvh.nodes, (-3.5, 0.5, 1.5))
     assert near_one.shape == near_other.shape and not np.array_equal(near_one, near_other)
     check_threading(tris, (-3.5, 0.5, 1.5))
 
@@ -169,8 +146,9 @@ def test_threading_degenerate(name: str) -> None:
 def test_threading_one_triangle_and_none() -> None:
     one = np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]]], dtype=np.float32)
     check_threading(one, LIGHT_CENTER)
-    assert len(thread_bvh(build_bvh(one).nodes, LIGHT_CENTER).entries) == 2  # the root entry and its leaf
-    assert len(thread_bvh(build_bvh(np.zeros((0, 3, 3), np.float32)).nodes, LIGHT_CENTER).entries) == 0
+    _, entries = thread_bvh(build_bvh(one).nodes, LIGHT_CENTER)
+    assert len(entries) == 2  # the root entry and its leaf
+    assert len(thread_bvh(build_bvh(np.zeros((0, 3, 3), np.float32)).nodes, LIGHT_CENTER)[1]) == 0
 
 
 def test_threading_refuses_a_cycle() -> None:
