@@ -20,7 +20,6 @@ import argparse
 import bisect
 import collections
 import csv
-import os
 import re
 import subprocess
 import sys
@@ -28,10 +27,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from hybrid_vk.cli import resolution
 from hybrid_vk.provenance import source_commit, utc_now
 
 _WORKER = """
-import dataclasses, os, sys, time
+import dataclasses, sys, time
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.native import Renderer
 from hybrid_vk.scene import thesis_scene
@@ -46,8 +46,7 @@ with Renderer() as r:
     print("READY", flush=True)
     t0 = time.time()
     while time.time() - t0 < seconds:
-        t = r.render(1)
-    print("shadow_ms", float(t.shadow_ms[0]), flush=True)
+        r.render(1)
 """
 
 
@@ -109,7 +108,7 @@ def what_it_holds(body: list[str]) -> dict[str, int]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--step", type=int, default=10)
-    ap.add_argument("--res", default="640x480")
+    ap.add_argument("--res", type=resolution, default=(640, 480))
     ap.add_argument("--spp", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=10.0, help="sampling time")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
@@ -118,12 +117,12 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True, help="the regions' CSV")
     ap.add_argument("--disasm", type=Path, help="the annotated disassembly")
     args = ap.parse_args()
-    width, height = (int(v) for v in args.res.split("x"))
+    width, height = args.res
     with tempfile.TemporaryDirectory() as tmp:
         worker = subprocess.Popen(
             [sys.executable, "-c", _WORKER, str(args.step), str(args.seconds + 60), str(width), str(height),
              str(args.spp), *args.set],
-            stdout=subprocess.PIPE, text=True, env=os.environ.copy(),
+            stdout=subprocess.PIPE, text=True,
         )  # fmt: skip
         try:
             assert worker.stdout is not None
@@ -135,9 +134,10 @@ def main() -> None:
                       str(perf_data), "--", "sleep", str(args.seconds)]  # fmt: skip
             subprocess.run(record, check=True, capture_output=True)
             samples, all_samples = jit_samples(perf_data)
-            spans = regions(list(samples))
-            spans.sort(key=lambda s: -sum(v for a, v in samples.items() if s[0] <= a <= s[1]))
-            ins = disassemble(worker.pid, spans[: args.top * 4])
+            # each region with its samples, hottest first
+            spans = sorted(((sum(v for a, v in samples.items() if lo <= a <= hi), lo, hi)
+                            for lo, hi in regions(list(samples))), reverse=True)  # fmt: skip
+            ins = disassemble(worker.pid, [(lo, hi) for _, lo, hi in spans[: args.top * 4]])
         finally:
             worker.kill()
             worker.wait()
@@ -150,12 +150,12 @@ def main() -> None:
     print(f"{all_samples} samples, {100 * jit / all_samples:.1f} % in JIT code; its hottest regions (share of all"
           " samples, first and last sampled address):")  # fmt: skip
     rows = []
-    for lo, hi in spans[: args.top]:
-        share = sum(v for a, v in samples.items() if lo <= a <= hi) / all_samples
+    for count, lo, hi in spans[: args.top]:
+        share = count / all_samples
         rows.append({"share": round(share, 4), "bytes": hi - lo + 1,
                      **what_it_holds([ins[a] for a in addrs if lo <= a <= hi])})  # fmt: skip
         print(f"  {100 * share:5.1f} %  {lo:#x}-{hi:#x}  {hi - lo + 1:6d} bytes")
-    stamp = {"step": args.step, "res": args.res, "spp": args.spp, "fields": " ".join(args.set),
+    stamp = {"step": args.step, "res": f"{width}x{height}", "spp": args.spp, "fields": " ".join(args.set),
              "all_samples": all_samples, "jit_share": round(jit / all_samples, 4), "commit": source_commit(),
              "date": utc_now()}  # fmt: skip
     with args.out.open("w", newline="") as f:
@@ -166,7 +166,7 @@ def main() -> None:
     print(f"wrote {args.out}")
     if args.disasm:
         with args.disasm.open("w") as f:
-            f.write(f"# scripts/profile_jit.py step {args.step} {args.res} spp {args.spp} {' '.join(args.set)}: "
+            f.write(f"# scripts/profile_jit.py step {args.step} {width}x{height} spp {args.spp} {' '.join(args.set)}: "
                     f"percent of all {all_samples} samples per instruction\n")  # fmt: skip
             for a in addrs:
                 f.write(f"{100 * per[a] / all_samples:6.2f} {a:#x} {ins[a]}\n")
