@@ -73,8 +73,10 @@ namespace {
 constexpr VkDeviceSize kTexelBytes = 16;  // RGBA32F
 }
 
+VkDeviceSize texel_count(const Buffer& buffer) { return buffer.size / kTexelBytes; }
+
 bool texel_view_whole(const Context& ctx, const Buffer& buffer) {
-    return buffer.size / kTexelBytes <= ctx.info().max_texel_buffer_elements;
+    return texel_count(buffer) <= ctx.info().max_texel_buffer_elements;
 }
 
 UniqueBufferView make_texel_view(const Context& ctx, const Buffer& buffer) {
@@ -82,7 +84,7 @@ UniqueBufferView make_texel_view(const Context& ctx, const Buffer& buffer) {
     info.buffer = buffer.buffer;
     info.format = VK_FORMAT_R32G32B32A32_SFLOAT;
     info.offset = 0;
-    info.range = std::min<VkDeviceSize>(buffer.size / kTexelBytes, ctx.info().max_texel_buffer_elements) * kTexelBytes;
+    info.range = std::min<VkDeviceSize>(texel_count(buffer), ctx.info().max_texel_buffer_elements) * kTexelBytes;
     VkBufferView view = VK_NULL_HANDLE;
     VK_CHECK(vkCreateBufferView(ctx.device(), &info, nullptr, &view));
     return UniqueBufferView(ctx.device(), view);

@@ -70,6 +70,7 @@ struct Image {
 // the configuration must then read the buffer as storage; texel_view_whole says which).
 UniqueBufferView make_texel_view(const Context& ctx, const Buffer& buffer);
 bool texel_view_whole(const Context& ctx, const Buffer& buffer);
+VkDeviceSize texel_count(const Buffer& buffer);  // the buffer's 16-byte texels
 
 // Refuses (HVK_ERROR_UNSUPPORTED, naming it) an image the device cannot make: beyond the format's
 // maxResourceSize or the largest allocation. `what` names the image in the message.

@@ -46,7 +46,7 @@ double Renderer::configure(const hvk_config& cfg) {
         ensure_bvh(ctx_, bvh_cache_, *scene_);
         ensure_bvh_nodes(ctx_, *scene_, {cfg.light_center[0], cfg.light_center[1], cfg.light_center[2]});
         if (cfg.bvh_node_fetch == HVK_FETCH_TEXEL && !scene_->bvh->node_texels_whole)
-            fail(HVK_ERROR_UNSUPPORTED, "BVH of " + std::to_string(scene_->bvh->nodes.size / 16) +
+            fail(HVK_ERROR_UNSUPPORTED, "BVH of " + std::to_string(texel_count(scene_->bvh->nodes)) +
                                             " texels (nodes and threaded entries) exceeds maxTexelBufferElements " +
                                             std::to_string(ctx_.info().max_texel_buffer_elements) +
                                             "; read nodes from a storage buffer instead");
