@@ -41,6 +41,7 @@ DENOISE_MODES = enum("HVK_DENOISE_")  # a filter of the shadow factor before the
 TRAVERSALS = enum("HVK_TRAVERSAL_")  # how --accel bvh's shadow rays walk the tree: per ray or per bundle
 BUNDLE_BOUNDS = enum("HVK_BUNDLE_BOUND_")  # the planes of a bundle's shaft
 ANY_HIT_WALKS = enum("HVK_WALK_")  # how --accel bvh's any-hit rays walk the tree: threaded or with a stack
+BVH_SAHS = enum("HVK_BVH_SAH_")  # what the BVH builder's SAH weighs a box by: surface area or the light's view
 BUNDLE_HISTOGRAM_BINS = value("HVK_BUNDLE_HISTOGRAM_BINS")
 MAX_PASSES = value("HVK_MAX_PASSES")
 PASS_NAME_BYTES = value("HVK_PASS_NAME_BYTES")
@@ -119,6 +120,7 @@ class _Config(ctypes.Structure):
         ("bundle_rows", ctypes.c_uint32),
         ("bundle_bound", ctypes.c_uint32),
         ("any_hit_walk", ctypes.c_uint32),
+        ("bvh_sah", ctypes.c_uint32),
         ("eye", ctypes.c_float * 3),
         ("target", ctypes.c_float * 3),
         ("up", ctypes.c_float * 3),
@@ -299,6 +301,7 @@ class FrameConfig:
     bundle_rows: int = 0  # bundle traversal: pixels each invocation shades down its column; 0: the native default
     bundle_bound: str = "frustum"  # see BUNDLE_BOUNDS
     any_hit_walk: str = "threaded"  # see ANY_HIT_WALKS; measured faster (docs/decisions.md)
+    bvh_sah: str = "light"  # see BVH_SAHS; measured faster (docs/decisions.md)
     ambient: float = 0.15
     diffuse: float = 0.75
     specular: float = 0.25
@@ -345,7 +348,7 @@ def _load() -> ctypes.CDLL:
         "hvk_validation_messages": ([vp, ctypes.c_char_p, ctypes.c_size_t], c_u32),
         "hvk_set_scene": ([vp, _F32P, _F32P, _F32P, c_u32, _F32P, _U32P, c_u32, c_u32, _F64P], c_int),
         "hvk_scene_stats_get": ([vp, ctypes.POINTER(_SceneStats)], c_int),
-        "hvk_bvh_build": ([_F32P, c_u32, _F32P, c_u32, _U32P, ctypes.POINTER(_BvhInfo)], c_int),
+        "hvk_bvh_build": ([_F32P, c_u32, c_u32, _F32P, _F32P, c_u32, _U32P, ctypes.POINTER(_BvhInfo)], c_int),
         "hvk_bvh_thread": ([_F32P, c_u32, _F32P, _F32P, c_u32, _U32P], c_int),
         "hvk_configure": ([vp, ctypes.POINTER(_Config), _F64P], c_int),
         "hvk_render": ([vp, c_u32, ctypes.POINTER(_FrameTiming)], c_int),
@@ -545,17 +548,30 @@ class BvhArrays:
     build_ms: float
 
 
-def build_bvh(triangles: npt.NDArray[np.float32]) -> BvhArrays:
-    """Builds the device BVH on the host and returns it, for inspection (no device needed)."""
+def build_bvh(
+    triangles: npt.NDArray[np.float32], sah: str = "surface", light: tuple[float, float, float, float] | None = None
+) -> BvhArrays:
+    """Builds the device BVH on the host and returns it, for inspection (no device needed): for
+    `sah` (see BVH_SAHS), with "light" the light ball's centre and radius."""
     lib = _load()
     tris = np.ascontiguousarray(triangles, dtype=np.float32).reshape(-1, 9)
+    if sah not in BVH_SAHS:
+        raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"unknown bvh_sah {sah!r}: choose from {', '.join(BVH_SAHS)}")
+    if (light is None) == (sah == "light"):
+        raise NativeError(HVK_ERROR_INVALID_ARGUMENT, "a light (centre and radius) goes with bvh_sah 'light' only")
+    where = None if light is None else np.ascontiguousarray(np.asarray(light, dtype=np.float32).reshape(4))
+    light_ptr = None if where is None else _ptr(where, ctypes.c_float)
     info = _BvhInfo()
-    _check(lib.hvk_bvh_build(_ptr(tris, ctypes.c_float), len(tris), None, 0, None, ctypes.byref(info)))
+    _check(
+        lib.hvk_bvh_build(
+            _ptr(tris, ctypes.c_float), len(tris), BVH_SAHS[sah], light_ptr, None, 0, None, ctypes.byref(info)
+        )
+    )
     nodes = np.empty((info.node_count, 4, 4), dtype=np.float32)
     order = np.empty(info.triangle_count, dtype=np.uint32)
     _check(
         lib.hvk_bvh_build(
-            _ptr(tris, ctypes.c_float), len(tris), _ptr(nodes, ctypes.c_float), len(nodes),
+            _ptr(tris, ctypes.c_float), len(tris), BVH_SAHS[sah], light_ptr, _ptr(nodes, ctypes.c_float), len(nodes),
             _ptr(order, ctypes.c_uint32), ctypes.byref(info),
         )
     )  # fmt: skip
@@ -607,7 +623,7 @@ _ENUM_FIELDS: tuple[tuple[str, dict[str, int]], ...] = (
     ("accel", ACCEL_MODES), ("primary", PRIMARY_MODES), ("bvh_node_fetch", NODE_FETCH), ("sampler", SAMPLERS),
     ("intersect", INTERSECTS), ("origin", ORIGINS), ("triangle_fetch", NODE_FETCH), ("as_order", AS_ORDERS),
     ("shadows", SHADOWS), ("denoise", DENOISE_MODES), ("traversal", TRAVERSALS), ("bundle_bound", BUNDLE_BOUNDS),
-    ("any_hit_walk", ANY_HIT_WALKS),
+    ("any_hit_walk", ANY_HIT_WALKS), ("bvh_sah", BVH_SAHS),
 )  # fmt: skip
 
 

@@ -66,7 +66,9 @@ std::vector<uint32_t> build_order(const Context& ctx, BvhCache& cache, SceneBuff
     std::vector<uint32_t> ids(n);
     std::iota(ids.begin(), ids.end(), first);
     if (order == HVK_AS_ORDER_LEAF) {
-        ensure_bvh(ctx, cache, s);  // the BVH's leaf order: each distinct triangle once
+        // the leaf order (each distinct triangle once) of our tree for rays of every direction:
+        // the driver builds its own structure from it
+        ensure_bvh(ctx, cache, s, SahMeasure{});
         return {s.bvh->host_ids.begin() + first, s.bvh->host_ids.end()};
     }
     if (order == HVK_AS_ORDER_MORTON && n > 1) {

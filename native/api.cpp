@@ -118,12 +118,18 @@ int hvk_scene_stats_get(hvk_context* ctx, hvk_scene_stats* out) {
     });
 }
 
-int hvk_bvh_build(const float* positions, uint32_t count, float* nodes, uint32_t node_capacity, uint32_t* order,
-                  hvk_bvh_info* info) {
+int hvk_bvh_build(const float* positions, uint32_t count, uint32_t sah, const float* light, float* nodes,
+                  uint32_t node_capacity, uint32_t* order, hvk_bvh_info* info) {
     return guarded([&] {
         need(positions, "positions");
         need(info, "info");
-        const hvk::Bvh bvh = hvk::build_bvh(hvk::shadow_triangles(positions, count), 0, count);
+        if (sah >= HVK_BVH_SAH_COUNT) hvk::fail(HVK_ERROR_INVALID_ARGUMENT, "unknown bvh_sah " + std::to_string(sah));
+        hvk::SahMeasure measure;
+        if (sah == HVK_BVH_SAH_LIGHT) {
+            need(light, "light");
+            measure = {sah, {light[0], light[1], light[2], light[3]}};
+        }
+        const hvk::Bvh bvh = hvk::build_bvh(hvk::shadow_triangles(positions, count), 0, count, measure);
         *info = {uint32_t(bvh.nodes.size()), bvh.stats.leaves,           bvh.stats.depth,
                  hvk::kBvhMaxDepth,          uint32_t(bvh.order.size()), bvh.stats.build_ms};
         if (nodes != nullptr) {

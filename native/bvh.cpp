@@ -39,6 +39,33 @@ struct Box {
     }
 };
 
+// A box's solid angle seen from the light's centre, in the small-box limit: its area projected
+// along the direction u from the light, |u.x| dy dz + |u.y| dz dx + |u.z| dx dy, over the squared
+// distance. Shadow rays all end on the light ball, so this is how many of them a box is in the way
+// of (the ray distribution heuristic of Bittner & Havran 2009, "RDH: ray distribution heuristic for
+// construction of spatial data structures", for rays that share an end). A box around the light or
+// nearer than its radius counts at the radius, where every direction meets the ball; a small share
+// of its mean projection (area() / 2) keeps a flat box seen edge-on from weighing nothing.
+double light_solid_angle(const Box& b, const std::array<float, 4>& light) {
+    double d[3], dist2 = 0;
+    for (int a = 0; a < 3; ++a) {
+        d[a] = 0.5 * (double(b.lo[a]) + double(b.hi[a])) - double(light[a]);
+        dist2 += d[a] * d[a];
+    }
+    const double ex[3] = {double(b.hi[0]) - b.lo[0], double(b.hi[1]) - b.lo[1], double(b.hi[2]) - b.lo[2]};
+    if (ex[0] < 0) return 0;
+    const double mean = 0.5 * (ex[0] * ex[1] + ex[1] * ex[2] + ex[2] * ex[0]);
+    const double radius2 = double(light[3]) * light[3];
+    double seen = mean;
+    if (dist2 > radius2 && dist2 > 0) {
+        const double inv = 1.0 / std::sqrt(dist2);
+        seen = std::fabs(d[0]) * inv * ex[1] * ex[2] + std::fabs(d[1]) * inv * ex[2] * ex[0] +
+               std::fabs(d[2]) * inv * ex[0] * ex[1];
+    }
+    constexpr double kIsotropicShare = 1.0 / 64;
+    return (seen + kIsotropicShare * mean) / std::max({dist2, radius2, std::numeric_limits<double>::min()});
+}
+
 // A build node: interior if count == 0 (children at `left`, `left + 1`), else a leaf of
 // `count` triangles starting at `first` in the order array.
 struct BuildNode {
@@ -60,10 +87,16 @@ int compare_triangles(const ShadowTriangle& a, const ShadowTriangle& b) {
 
 struct Builder {
     const ShadowTriangle* tris = nullptr;  // the input, indexed by `order` entries
+    SahMeasure measure;
     std::vector<Box> tri_box;
     std::vector<std::array<float, 3>> centroid;
     std::vector<uint32_t> order;
     std::vector<BuildNode> nodes;
+
+    // What the SAH weighs box b by (SahMeasure).
+    double weight(const Box& b) const {
+        return measure.kind == HVK_BVH_SAH_LIGHT ? light_solid_angle(b, measure.light) : double(b.area());
+    }
 
     // Box of the triangles and box of their centroids, by a scan (the root, and index splits).
     void bounds(uint32_t first, uint32_t count, Box& box, Box& centroids) const {
@@ -119,7 +152,7 @@ struct Builder {
     struct Split {
         int axis = -1;
         int bin = 0;
-        float cost = kInf;
+        double cost = kInf;
         float lo = 0, scale = 0;
         Box left, right;
     };
@@ -162,7 +195,7 @@ struct Builder {
             }
             for (int i = 0; i < kBins - 1; ++i) {
                 if (left_n[i] == 0 || right_n[i] == 0) continue;
-                const float cost = left_box[i].area() * float(left_n[i]) + right_box[i].area() * float(right_n[i]);
+                const double cost = weight(left_box[i]) * left_n[i] + weight(right_box[i]) * right_n[i];
                 if (cost < best.cost) best = {a, i + 1, cost, cb.lo[a], scale[a], left_box[i], right_box[i]};
             }
         }
@@ -174,12 +207,12 @@ struct Builder {
         const BuildNode node = out[ni];
         if (node.count <= 2) return false;
         const Split s = find_split(node);
-        // SAH with intersection cost 1, relative to the node's area (kSahTraversalCost: bvh.hpp).
-        const float parent_area = node.box.area();
-        const float split_cost = parent_area > 0 ? kSahTraversalCost + s.cost / parent_area : kInf;
+        // SAH with intersection cost 1, relative to the node's weight (kSahTraversalCost: bvh.hpp).
+        const double parent_weight = weight(node.box);
+        const double split_cost = parent_weight > 0 ? kSahTraversalCost + s.cost / parent_weight : kInf;
         uint32_t mid;
         BuildNode l, r;
-        if (s.axis >= 0 && (split_cost < float(node.count) || node.count > kBvhMaxLeaf)) {
+        if (s.axis >= 0 && (split_cost < double(node.count) || node.count > kBvhMaxLeaf)) {
             // Partition by bin; the children's centroid boxes grow on the way (the pass
             // touches every triangle anyway), their boxes come from the bins.
             uint32_t i = node.left_or_first, j = node.left_or_first + node.count;
@@ -316,11 +349,12 @@ Vec4 padded(const float* v, float magnitude, float sign, uint32_t w) {
 }
 }  // namespace
 
-Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t count) {
+Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t count, const SahMeasure& measure) {
     const auto t0 = std::chrono::steady_clock::now();
     Bvh bvh;
     Builder b;
     b.tris = tris.data() + first;
+    b.measure = measure;
     b.tri_box.resize(count);
     b.centroid.resize(count);
     b.order.resize(count);

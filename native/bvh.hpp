@@ -3,6 +3,7 @@
 // Laid out for the device as two child boxes per 64-byte node (Aila & Laine 2009; tinybvh's
 // BVH_GPU): one node fetch gives both children, so each traversal step is one node read.
 #pragma once
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -21,6 +22,16 @@ constexpr uint32_t kBvhMaxLeaf = 8;  // SAH may stop splitting up to this size, 
 // docs/decisions.md, "The BVH's SAH traversal cost").
 constexpr float kSahTraversalCost = 2.0f;
 constexpr uint32_t kBvhLeafBit = HVK_BVH_LEAF_BIT;  // marks a child reference as a leaf (see BvhNode)
+
+// What the SAH weighs a box by (hvk_config.bvh_sah): the chance that a ray meets it, up to a
+// factor every box shares. Surface area for rays of every direction; for shadow rays, which all
+// run to one light, the box's solid angle seen from the light (bvh.cpp).
+struct SahMeasure {
+    uint32_t kind = HVK_BVH_SAH_SURFACE;
+    std::array<float, 4> light{};  // HVK_BVH_SAH_LIGHT: the light ball's centre xyz and radius
+    bool operator==(const SahMeasure& o) const { return kind == o.kind && light == o.light; }
+    bool operator!=(const SahMeasure& o) const { return !(*this == o); }
+};
 
 struct BvhStats {
     double build_ms = 0;
@@ -41,6 +52,6 @@ struct Bvh {
 // original indices, each distinct triangle once (of exact duplicates, the lowest index); leaf
 // triangle references in the nodes are positions in `order` offset by `first` (the caller keeps
 // triangles [0, first) in place, unsorted, in front of them).
-Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t count);
+Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t count, const SahMeasure& measure);
 
 }  // namespace hvk

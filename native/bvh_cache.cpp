@@ -9,7 +9,7 @@ namespace hvk {
 namespace {
 // 64-bit content hash of the triangles a BVH is built from (splitmix64 steps over 8-byte words):
 // a small fraction of a build's time, and a BVH is only reused for bytes that hash alike.
-uint64_t content_hash(const std::vector<ShadowTriangle>& tris, uint32_t enclosure_triangles) {
+uint64_t content_hash(const std::vector<ShadowTriangle>& tris, uint32_t enclosure_triangles, const SahMeasure& m) {
     auto mix = [](uint64_t h, uint64_t v) {
         h ^= v + 0x9e3779b97f4a7c15ull + (h << 6) + (h >> 2);
         h ^= h >> 30;
@@ -19,6 +19,13 @@ uint64_t content_hash(const std::vector<ShadowTriangle>& tris, uint32_t enclosur
         return h ^ (h >> 31);
     };
     uint64_t h = mix(tris.size(), enclosure_triangles);
+    h = mix(h, m.kind);
+    if (m.kind == HVK_BVH_SAH_LIGHT)  // a tree built for one light is not the tree for another
+        for (float f : m.light) {
+            uint32_t bits;
+            std::memcpy(&bits, &f, sizeof bits);
+            h = mix(h, bits);
+        }
     const auto* bytes = reinterpret_cast<const unsigned char*>(tris.data());
     const size_t n = tris.size() * sizeof(ShadowTriangle);
     for (size_t i = 0; i + 8 <= n; i += 8) {
@@ -41,14 +48,15 @@ void BvhCache::add(uint64_t hash, std::shared_ptr<const Bvh> bvh) {
     entries_.emplace_back(hash, std::move(bvh));
 }
 
-void ensure_bvh(const Context& ctx, BvhCache& cache, SceneBuffers& s) {
-    if (s.bvh) return;
-    const uint64_t hash = content_hash(s.host_triangles, s.enclosure_triangles);
+void ensure_bvh(const Context& ctx, BvhCache& cache, SceneBuffers& s, const SahMeasure& measure) {
+    if (s.bvh && s.bvh->measure == measure) return;
+    s.bvh.reset();  // built for another measure (or light): none bound until the new one is up
+    const uint64_t hash = content_hash(s.host_triangles, s.enclosure_triangles, measure);
     std::shared_ptr<const Bvh> cached = cache.find(hash);
     const bool reused = cached != nullptr;
     if (!reused) {
         cached = std::make_shared<const Bvh>(
-            build_bvh(s.host_triangles, s.enclosure_triangles, s.triangle_count - s.enclosure_triangles));
+            build_bvh(s.host_triangles, s.enclosure_triangles, s.triangle_count - s.enclosure_triangles, measure));
         cache.add(hash, cached);
     }
     const Bvh& bvh = *cached;
@@ -72,6 +80,7 @@ void ensure_bvh(const Context& ctx, BvhCache& cache, SceneBuffers& s) {
     buffers->stats = bvh.stats;
     buffers->stats.bytes -= bvh.nodes.size() * sizeof(BvhNode);  // the nodes come with ensure_bvh_nodes
     buffers->reused = reused;
+    buffers->measure = measure;
     buffers->host = std::move(cached);
     s.bvh = std::move(buffers);
 }

@@ -25,8 +25,9 @@ class BvhCache {
     std::vector<std::pair<uint64_t, std::shared_ptr<const Bvh>>> entries_;  // most recent last
 };
 
-// Builds (or takes from the cache) the scene's BVH and uploads its triangles and ids, once per scene.
-void ensure_bvh(const Context& ctx, BvhCache& cache, SceneBuffers& scene);
+// Builds (or takes from the cache) the scene's BVH for `measure` and uploads its triangles and ids,
+// unless the scene's BVH was built for that measure already.
+void ensure_bvh(const Context& ctx, BvhCache& cache, SceneBuffers& scene, const SahMeasure& measure);
 
 // Uploads the BVH's nodes, threaded for `light` (bvh_thread.hpp), unless they already are.
 void ensure_bvh_nodes(const Context& ctx, SceneBuffers& scene, const std::array<float, 3>& light);

@@ -32,6 +32,7 @@ constexpr EnumField kEnums[] = {
     {"traversal", &hvk_config::traversal, HVK_TRAVERSAL_COUNT},
     {"bundle_bound", &hvk_config::bundle_bound, HVK_BUNDLE_BOUND_COUNT},
     {"any_hit_walk", &hvk_config::any_hit_walk, HVK_WALK_COUNT},
+    {"bvh_sah", &hvk_config::bvh_sah, HVK_BVH_SAH_COUNT},
 };
 
 // What bundle traversal's shader asks of the device's subgroups (glsl/common/bundle.glsl).
@@ -71,6 +72,11 @@ ShadowGroup shadow_group(const hvk_config& c) {
 
 uint32_t bundle_capacity(const hvk_config& c) {
     return c.bundle_capacity == 0 ? HVK_BUNDLE_CAPACITY : c.bundle_capacity;
+}
+
+SahMeasure sah_measure(const hvk_config& c) {
+    if (c.bvh_sah != HVK_BVH_SAH_LIGHT) return {};
+    return {HVK_BVH_SAH_LIGHT, {c.light_center[0], c.light_center[1], c.light_center[2], c.light_radius}};
 }
 
 void check_config(const hvk_config& c, const hvk_device_info& info) {

@@ -4,6 +4,7 @@
 #pragma once
 #include <cstdint>
 
+#include "bvh.hpp"
 #include "hybridvk.h"
 
 namespace hvk {
@@ -20,6 +21,9 @@ ShadowGroup shadow_group(const hvk_config& c);
 
 // Bundle traversal's candidate capacity (hvk_config.bundle_capacity; 0 means HVK_BUNDLE_CAPACITY).
 uint32_t bundle_capacity(const hvk_config& c);
+
+// What the configuration's BVH is built for (hvk_config.bvh_sah, with its light).
+SahMeasure sah_measure(const hvk_config& c);
 
 // Ranges and device limits of every field (HVK_ERROR_INVALID_ARGUMENT / HVK_ERROR_UNSUPPORTED).
 void check_config(const hvk_config& c, const hvk_device_info& info);

@@ -43,7 +43,7 @@ double Renderer::configure(const hvk_config& cfg) {
     Plan p = plan(cfg);
     frame_.reset();
     if (cfg.accel == HVK_ACCEL_BVH) {
-        ensure_bvh(ctx_, bvh_cache_, *scene_);
+        ensure_bvh(ctx_, bvh_cache_, *scene_, sah_measure(cfg));
         ensure_bvh_nodes(ctx_, *scene_, {cfg.light_center[0], cfg.light_center[1], cfg.light_center[2]});
         if (cfg.bvh_node_fetch == HVK_FETCH_TEXEL && !scene_->bvh->node_texels_whole)
             fail(HVK_ERROR_UNSUPPORTED, "BVH of " + std::to_string(texel_count(scene_->bvh->nodes)) +

@@ -87,6 +87,13 @@
 #define HVK_WALK_STACK 1u    /* the nodes with a stack, the nearer child first (as closest-hit rays do) */
 #define HVK_WALK_COUNT 2u
 
+/* hvk_config.bvh_sah: what the BVH builder's surface area heuristic weighs a box by, the chance
+ * that a ray meets it (native/bvh.cpp). Any tree gives the same any-hit answers; the measure only
+ * decides how many boxes a ray visits. */
+#define HVK_BVH_SAH_SURFACE 0u /* its surface area: rays of every direction alike (MacDonald & Booth 1990) */
+#define HVK_BVH_SAH_LIGHT 1u   /* its solid angle seen from the light: rays that run to the light */
+#define HVK_BVH_SAH_COUNT 2u
+
 /* hvk_config.skips: work skips, each leaving the frame unchanged where its condition holds (the
  * first three the shadow factor, backfaces the G-buffer). */
 #define HVK_SKIP_ENCLOSURE 1u /* shadow rays ignore the scene's convex enclosure (the room) */

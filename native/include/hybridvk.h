@@ -73,6 +73,7 @@ typedef struct hvk_config {
     uint32_t bundle_rows;     /* bundle traversal: pixels each invocation shades down its column; 0: default */
     uint32_t bundle_bound;    /* HVK_BUNDLE_BOUND_*: the planes of a bundle's shaft */
     uint32_t any_hit_walk;    /* HVK_WALK_*: how --accel bvh's any-hit rays walk the tree */
+    uint32_t bvh_sah;         /* HVK_BVH_SAH_*: what the BVH builder's SAH weighs a box by */
     float eye[3], target[3], up[3];
     float fov_y_deg, z_near, z_far;
     float light_center[3], light_radius;
@@ -176,8 +177,10 @@ HVK_API int hvk_set_scene(hvk_context* ctx, const float* positions, const float*
                           uint32_t triangle_count, const float* spheres, const uint32_t* ranges, uint32_t object_count,
                           uint32_t enclosure_triangles, double* upload_ms);
 HVK_API int hvk_scene_stats_get(hvk_context* ctx, hvk_scene_stats* out);
-HVK_API int hvk_bvh_build(const float* positions, uint32_t count, float* nodes, uint32_t node_capacity, uint32_t* order,
-                          hvk_bvh_info* info);
+/* Builds the BVH a configuration with bvh_sah = sah (HVK_BVH_SAH_*) builds over the triangles;
+ * with HVK_BVH_SAH_LIGHT, light[0..4) is the light ball's centre and radius (else unread). */
+HVK_API int hvk_bvh_build(const float* positions, uint32_t count, uint32_t sah, const float* light, float* nodes,
+                          uint32_t node_capacity, uint32_t* order, hvk_bvh_info* info);
 /* Threads built nodes (node_count, 4, 4) for the light at light[0..3) as a configuration does (the
  * any-hit walk's order): entry_count gets the number of entries; when entries is not NULL, the
  * entries (entry_count, 2, 4) go to entries[0 .. capacity) and the nodes are rewritten in place

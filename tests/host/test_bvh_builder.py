@@ -1,18 +1,24 @@
 """The BVH builder (native/bvh.cpp) through hvk_bvh_build, no device: its invariants (every distinct
 triangle in exactly one leaf, each box holding its children, the depth bound) on thesis scenes and
-degenerate inputs."""
+degenerate inputs, for both of the SAH's measures (surface area, the light's solid angle), and that
+each measure's tree is the cheaper one by its own measure."""
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
 import pytest
 from support import degenerate_triangles
 
-from hybrid_vk.native import BvhArrays, build_bvh
-from hybrid_vk.scene import thesis_scene
+from hybrid_vk.native import BvhArrays, NativeError, build_bvh
+from hybrid_vk.scene import LIGHT_CENTER, LIGHT_RADIUS, thesis_scene
 
 LEAF = np.uint32(0x80000000)
+THESIS_LIGHT = (*LIGHT_CENTER, LIGHT_RADIUS)
+# (sah, light): the thesis light; a point light at the origin, inside the degenerate inputs' boxes
+MEASURES = [("surface", None), ("light", THESIS_LIGHT), ("light", (0.0, 0.0, 0.0, 0.0))]
 
 
 def leaves_and_boxes(bvh: BvhArrays) -> tuple[list[tuple[int, int, npt.NDArray[np.float32]]], list[str]]:
@@ -61,18 +67,80 @@ def check_invariants(triangles: npt.NDArray[np.float32], bvh: BvhArrays) -> None
     assert len(leaves) == bvh.leaf_count or (m == 0)
 
 
+@pytest.mark.parametrize(("sah", "light"), MEASURES)
 @pytest.mark.parametrize("step", [1, 3, 5])
-def test_invariants_thesis(step: int) -> None:
+def test_invariants_thesis(step: int, sah: str, light: tuple[float, float, float, float] | None) -> None:
     tris = thesis_scene(step).triangles()
-    bvh = build_bvh(tris)
+    bvh = build_bvh(tris, sah, light)
     check_invariants(tris, bvh)
 
 
 @pytest.mark.sanitize
+@pytest.mark.parametrize(("sah", "light"), MEASURES)
 @pytest.mark.parametrize("name", list(degenerate_triangles()))
-def test_invariants_degenerate(name: str) -> None:
+def test_invariants_degenerate(name: str, sah: str, light: tuple[float, float, float, float] | None) -> None:
     tris = degenerate_triangles()[name]
-    check_invariants(tris, build_bvh(tris))
+    check_invariants(tris, build_bvh(tris, sah, light))
+
+
+def surface_weight(box: npt.NDArray[np.float64]) -> float:
+    e = box[1] - box[0]
+    return float(e[0] * e[1] + e[1] * e[2] + e[2] * e[0])
+
+
+def solid_angle_weight(box: npt.NDArray[np.float64], light: tuple[float, float, float, float]) -> float:
+    """A box's solid angle seen from the light's centre, small-box limit (as native/bvh.cpp)."""
+    e = box[1] - box[0]
+    d = 0.5 * (box[0] + box[1]) - np.asarray(light[:3])
+    dist = float(np.linalg.norm(d))
+    u = np.abs(d) / dist
+    return float(u[0] * e[1] * e[2] + u[1] * e[2] * e[0] + u[2] * e[0] * e[1]) / dist**2
+
+
+def expected_tests(bvh: BvhArrays, weight: Callable[[npt.NDArray[np.float64]], float]) -> float:
+    """The SAH's estimate of a ray's box and triangle tests: each box is entered with the chance
+    weight(box) / weight(root's children's box), both children of an entered node are tested, and
+    an entered leaf's triangles are."""
+    boxes: list[tuple[npt.NDArray[np.float64], float]] = []
+    stack = [0]
+    while stack:
+        node = stack.pop()
+        for side in (0, 1):
+            box = bvh.nodes[node, 2 * side : 2 * side + 2, :3].astype(np.float64)
+            ref, count = int(bvh.node_bits[node, 2 * side, 3]), int(bvh.node_bits[node, 2 * side + 1, 3])
+            if ref & int(LEAF):
+                boxes.append((box, float(count)))
+            else:
+                boxes.append((box, 2.0))
+                stack.append(ref)
+    lo = np.min([b[0] for b, _ in boxes], axis=0)
+    hi = np.max([b[1] for b, _ in boxes], axis=0)
+    root = weight(np.stack([lo, hi]))
+    return 2.0 + sum(weight(b) / root * tests for b, tests in boxes)
+
+
+def test_each_measure_builds_the_cheaper_tree_by_its_own_measure() -> None:
+    """The light's tree costs fewer expected tests for rays to the light, the surface tree for rays
+    of every direction: the builder weighs boxes by the measure it is given (at this step 28.5
+    against 32.1 by the light's measure, 48.0 against 50.7 by surface area)."""
+    tris = thesis_scene(6).triangles()[12:]  # the boxes; the room stays out of the tree (accel_bvh.glsl)
+    surface, light = build_bvh(tris), build_bvh(tris, "light", THESIS_LIGHT)
+
+    def to_light(b: npt.NDArray[np.float64]) -> float:
+        return solid_angle_weight(b, THESIS_LIGHT)
+
+    assert expected_tests(light, to_light) < 0.95 * expected_tests(surface, to_light)
+    assert expected_tests(surface, surface_weight) < 0.99 * expected_tests(light, surface_weight)
+
+
+def test_refuses_a_light_without_the_light_measure() -> None:
+    tris = thesis_scene(1).triangles()
+    with pytest.raises(NativeError, match="goes with bvh_sah 'light' only"):
+        build_bvh(tris, "light")
+    with pytest.raises(NativeError, match="goes with bvh_sah 'light' only"):
+        build_bvh(tris, "surface", THESIS_LIGHT)
+    with pytest.raises(NativeError, match="unknown bvh_sah 'volume'"):
+        build_bvh(tris, "volume")
 
 
 def test_a_million_identical_triangles_build() -> None:

@@ -93,6 +93,7 @@ hvk_config make_config(uint32_t accel, uint32_t primary, uint32_t sampler, uint3
     c.seed = 7;
     c.skips = accel == HVK_ACCEL_BVH ? HVK_SKIP_ENCLOSURE | HVK_SKIP_HORIZON : 0;
     c.bvh_node_fetch = HVK_FETCH_TEXEL;
+    c.bvh_sah = HVK_BVH_SAH_LIGHT;
     c.sampler = sampler;
     const float eye[3] = {0, 2.6f, 1.6f}, target[3] = {0, 1.1f, -3}, up[3] = {0, 1, 0}, light[3] = {0.8f, 4.2f, -2};
     std::memcpy(c.eye, eye, sizeof eye);
@@ -175,13 +176,27 @@ void refused_configurations(hvk_context* ctx, const hvk_device_info& info) {
 
 void bvh_inspection(const Scene& s) {
     hvk_bvh_info info{};
-    expect(hvk_bvh_build(s.positions.data(), s.triangles, nullptr, 0, nullptr, &info), HVK_OK, "bvh size");
+    const float light[4] = {0.8f, 4.2f, -2, 0.35f};
+    expect(hvk_bvh_build(s.positions.data(), s.triangles, HVK_BVH_SAH_SURFACE, nullptr, nullptr, 0, nullptr, &info),
+           HVK_OK, "bvh size");
     std::vector<float> nodes(size_t(info.node_count) * 16);
     std::vector<uint32_t> order(s.triangles);
-    expect(hvk_bvh_build(s.positions.data(), s.triangles, nodes.data(), 0, order.data(), &info),
+    expect(hvk_bvh_build(s.positions.data(), s.triangles, HVK_BVH_SAH_SURFACE, nullptr, nodes.data(), 0, order.data(),
+                         &info),
            HVK_ERROR_INVALID_ARGUMENT, "bvh node capacity too small");
-    expect(hvk_bvh_build(s.positions.data(), s.triangles, nodes.data(), info.node_count, order.data(), &info), HVK_OK,
-           "bvh build");
+    expect(hvk_bvh_build(s.positions.data(), s.triangles, HVK_BVH_SAH_SURFACE, nullptr, nodes.data(), info.node_count,
+                         order.data(), &info),
+           HVK_OK, "bvh build");
+    expect(hvk_bvh_build(s.positions.data(), s.triangles, HVK_BVH_SAH_LIGHT, nullptr, nullptr, 0, nullptr, &info),
+           HVK_ERROR_INVALID_ARGUMENT, "bvh light measure without a light");
+    expect(hvk_bvh_build(s.positions.data(), s.triangles, HVK_BVH_SAH_COUNT, light, nullptr, 0, nullptr, &info),
+           HVK_ERROR_INVALID_ARGUMENT, "bvh unknown measure");
+    expect(hvk_bvh_build(s.positions.data(), s.triangles, HVK_BVH_SAH_LIGHT, light, nullptr, 0, nullptr, &info), HVK_OK,
+           "bvh size, light measure");
+    nodes.assign(size_t(info.node_count) * 16, 0.0f);
+    expect(hvk_bvh_build(s.positions.data(), s.triangles, HVK_BVH_SAH_LIGHT, light, nodes.data(), info.node_count,
+                         order.data(), &info),
+           HVK_OK, "bvh build, light measure");
 }
 
 }  // namespace
