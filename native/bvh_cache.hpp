@@ -1,6 +1,7 @@
-// The device BVH of a scene: built once, at the scene's first --accel bvh configuration, and kept
-// by content hash for the renderer's last few scenes, so uploading the same geometry again (a
-// sweep that revisits a scene, a user re-rendering) skips the build.
+// The device BVH of a scene: built at the scene's first --accel bvh configuration, again when the
+// SAH's measure changes (or its light moves: SahMeasure), and kept by content hash, measure and
+// light for the renderer's last few trees, so uploading the same geometry again (a sweep that
+// revisits a scene, a user re-rendering) skips the build.
 #pragma once
 #include <array>
 #include <cstdint>

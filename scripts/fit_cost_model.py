@@ -40,8 +40,12 @@ def measure(frames: int) -> list[dict[str, object]]:
         for step in range(1, 11):
             scene = thesis_scene(step)
             upload(r, scene)
-            # the median of five host builds: one build varies by up to a third from run to run
-            build_ms = float(np.median([build_bvh(scene.triangles()[ROOM:]).build_ms for _ in range(5)]))
+            # the median of five host builds of the tree a bvh configuration builds (its bvh_sah, its
+            # light): one build varies by up to a third from run to run
+            bvh = frame_config(scene, WIDTH, HEIGHT, spp=SPP, accel="bvh")
+            light = (*bvh.light_center, bvh.light_radius) if bvh.bvh_sah == "light" else None
+            builds = [build_bvh(scene.triangles()[ROOM:], bvh.bvh_sah, light).build_ms for _ in range(5)]
+            build_ms = float(np.median(builds))
             for accel, steps in STEPS.items():
                 if step not in steps or (accel == "rayquery" and not r.device.ray_query):
                     continue
