@@ -43,27 +43,31 @@ struct Box {
 // along the direction u from the light, |u.x| dy dz + |u.y| dz dx + |u.z| dx dy, over the squared
 // distance. Shadow rays all end on the light ball, so this is how many of them a box is in the way
 // of (the ray distribution heuristic of Bittner & Havran 2009, "RDH: ray distribution heuristic for
-// construction of spatial data structures", for rays that share an end). A box around the light or
-// nearer than its radius counts at the radius, where every direction meets the ball; a small share
-// of its mean projection (area() / 2) keeps a flat box seen edge-on from weighing nothing.
+// construction of spatial data structures", for rays that share an end). A box nearer the light
+// than its radius counts at the radius, where every direction meets the ball; a small share of its
+// mean projection (area() / 2) keeps a flat box seen edge-on from weighing nothing. No box weighs
+// more than the whole sphere, which one around the light's centre does: the weight stays finite
+// for a point light anywhere, even at a box's centre.
 double light_solid_angle(const Box& b, const std::array<float, 4>& light) {
+    constexpr double kSphere = 4.0 * 3.14159265358979323846;
     double d[3], dist2 = 0;
+    bool around = true;
     for (int a = 0; a < 3; ++a) {
         d[a] = 0.5 * (double(b.lo[a]) + double(b.hi[a])) - double(light[a]);
         dist2 += d[a] * d[a];
+        around = around && b.lo[a] <= light[a] && light[a] <= b.hi[a];
     }
     const double ex[3] = {double(b.hi[0]) - b.lo[0], double(b.hi[1]) - b.lo[1], double(b.hi[2]) - b.lo[2]};
     if (ex[0] < 0) return 0;
+    if (around) return kSphere;
+    // outside the box, so dist2 > 0: the centre is not the light
     const double mean = 0.5 * (ex[0] * ex[1] + ex[1] * ex[2] + ex[2] * ex[0]);
-    const double radius2 = double(light[3]) * light[3];
-    double seen = mean;
-    if (dist2 > radius2 && dist2 > 0) {
-        const double inv = 1.0 / std::sqrt(dist2);
-        seen = std::fabs(d[0]) * inv * ex[1] * ex[2] + std::fabs(d[1]) * inv * ex[2] * ex[0] +
-               std::fabs(d[2]) * inv * ex[0] * ex[1];
-    }
+    const double inv = 1.0 / std::sqrt(dist2);
+    const double seen = std::fabs(d[0]) * inv * ex[1] * ex[2] + std::fabs(d[1]) * inv * ex[2] * ex[0] +
+                        std::fabs(d[2]) * inv * ex[0] * ex[1];
     constexpr double kIsotropicShare = 1.0 / 64;
-    return (seen + kIsotropicShare * mean) / std::max({dist2, radius2, std::numeric_limits<double>::min()});
+    const double radius2 = double(light[3]) * light[3];
+    return std::min(kSphere, (seen + kIsotropicShare * mean) / std::max(dist2, radius2));
 }
 
 // A build node: interior if count == 0 (children at `left`, `left + 1`), else a leaf of
