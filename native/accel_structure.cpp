@@ -61,15 +61,15 @@ uint32_t spread3(uint32_t v) {
 }
 
 // The non-enclosure triangles in the order the builder gets them, as scene indices.
-std::vector<uint32_t> build_order(const Context& ctx, BvhCache& cache, SceneBuffers& s, uint32_t order) {
+std::vector<uint32_t> build_order(BvhCache& cache, const SceneBuffers& s, uint32_t order) {
     const uint32_t first = s.enclosure_triangles, n = s.triangle_count - s.enclosure_triangles;
     std::vector<uint32_t> ids(n);
     std::iota(ids.begin(), ids.end(), first);
     if (order == HVK_AS_ORDER_LEAF) {
-        // the leaf order (each distinct triangle once) of our tree for rays of every direction:
-        // the driver builds its own structure from it
-        ensure_bvh(ctx, cache, s, SahMeasure{});
-        return {s.bvh->host_ids.begin() + first, s.bvh->host_ids.end()};
+        // the leaf order (each distinct triangle once, as scene indices) of our tree for rays of
+        // every direction, from the cache: the driver builds its own structure from it, and the
+        // scene's device BVH (a bvh configuration's, perhaps for the light) stays as it is
+        return host_bvh(cache, s, SahMeasure{})->order;
     }
     if (order == HVK_AS_ORDER_MORTON && n > 1) {
         std::vector<std::array<float, 3>> c(n);
@@ -97,7 +97,7 @@ void ensure_ray_query(const Context& ctx, BvhCache& cache, SceneBuffers& s, uint
     if (s.ray_query && s.ray_query->order == order) return;
     s.ray_query.reset();
     const RayQueryFunctions& rq = ctx.ray_query();
-    const std::vector<uint32_t> tris = build_order(ctx, cache, s, order);
+    const std::vector<uint32_t> tris = build_order(cache, s, order);
     const uint32_t n = static_cast<uint32_t>(tris.size());
     auto out = std::make_unique<RayQueryStructures>();
     out->order = order;

@@ -48,17 +48,23 @@ void BvhCache::add(uint64_t hash, std::shared_ptr<const Bvh> bvh) {
     entries_.emplace_back(hash, std::move(bvh));
 }
 
-void ensure_bvh(const Context& ctx, BvhCache& cache, SceneBuffers& s, const SahMeasure& measure) {
-    if (s.bvh && s.bvh->measure == measure) return;
-    s.bvh.reset();  // built for another measure (or light): none bound until the new one is up
+std::shared_ptr<const Bvh> host_bvh(BvhCache& cache, const SceneBuffers& s, const SahMeasure& measure, bool* reused) {
     const uint64_t hash = content_hash(s.host_triangles, s.enclosure_triangles, measure);
     std::shared_ptr<const Bvh> cached = cache.find(hash);
-    const bool reused = cached != nullptr;
-    if (!reused) {
+    if (reused != nullptr) *reused = cached != nullptr;
+    if (!cached) {
         cached = std::make_shared<const Bvh>(
             build_bvh(s.host_triangles, s.enclosure_triangles, s.triangle_count - s.enclosure_triangles, measure));
         cache.add(hash, cached);
     }
+    return cached;
+}
+
+void ensure_bvh(const Context& ctx, BvhCache& cache, SceneBuffers& s, const SahMeasure& measure) {
+    if (s.bvh && s.bvh->measure == measure) return;
+    s.bvh.reset();  // built for another measure (or light): none bound until the new one is up
+    bool reused = false;
+    std::shared_ptr<const Bvh> cached = host_bvh(cache, s, measure, &reused);
     const Bvh& bvh = *cached;
     // Triangles in leaf order behind the enclosure's, which stay in place (accel_bvh.glsl tests them).
     std::vector<ShadowTriangle> ordered(s.host_triangles.begin(), s.host_triangles.begin() + s.enclosure_triangles);

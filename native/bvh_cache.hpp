@@ -26,6 +26,11 @@ class BvhCache {
     std::vector<std::pair<uint64_t, std::shared_ptr<const Bvh>>> entries_;  // most recent last
 };
 
+// The host BVH of the scene's triangles for `measure`: from the cache (then *reused is set), or
+// built and added to it.
+std::shared_ptr<const Bvh> host_bvh(BvhCache& cache, const SceneBuffers& scene, const SahMeasure& measure,
+                                    bool* reused = nullptr);
+
 // Builds (or takes from the cache) the scene's BVH for `measure` and uploads its triangles and ids,
 // unless the scene's BVH was built for that measure already.
 void ensure_bvh(const Context& ctx, BvhCache& cache, SceneBuffers& scene, const SahMeasure& measure);
