@@ -2,7 +2,6 @@
 #include <algorithm>
 #include <array>
 #include <iterator>
-#include <numeric>
 
 #include "check.hpp"
 #include "pass_gbuffer.hpp"
@@ -22,58 +21,15 @@ std::vector<Output> gbuffer_outputs(VkImageUsageFlags extra_usage) {
 }
 
 namespace {
-// One draw of the pass: a run of the index buffer, with or without back faces culled.
-struct Draw {
-    uint32_t first, count;
-    bool cull;
-};
-
-// HVK_RASTER_ORDER_NEAR_FIRST: the objects by the distance of their bounding sphere's centre from
-// the eye, nearest first, the enclosure (object 0, seen from inside: behind everything) last. Drawn
-// near to far, a surface hidden behind one drawn before it fails the depth test before its
-// fragment is shaded, so fragment work falls from every layer of the depth complexity towards one
-// (the classic front-to-back sort for early depth rejection). Ties keep the scene's order.
-std::vector<uint32_t> near_first(const SceneBuffers& scene, const float eye[3]) {
-    const uint32_t enclosure = scene.enclosure_triangles > 0 ? 1u : 0u;
-    std::vector<uint32_t> order(scene.object_count - enclosure);
-    std::iota(order.begin(), order.end(), enclosure);
-    std::vector<double> dist2(scene.object_count);
-    for (uint32_t k : order) {
-        const Vec4& c = scene.host_objects[k].sphere;
-        const double d[3] = {double(c.x) - eye[0], double(c.y) - eye[1], double(c.z) - eye[2]};
-        dist2[k] = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-    }
-    std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return dist2[a] < dist2[b]; });
-    if (enclosure) order.push_back(0);
-    return order;
-}
-
 class RasterPass : public Pass {
  public:
     explicit RasterPass(const PassSetup& s)
-        : width_(s.cfg.width), height_(s.cfg.height), vertices_(s.scene.vertices.buffer) {
-        const uint32_t index_count = s.scene.triangle_count * 3;
-        // With the back-face skip, the enclosure (object 0) is drawn whole and the proven closed
-        // meshes after it with their back faces culled; without it, everything is drawn whole.
-        const uint32_t culled_from = s.skip_backfaces ? s.scene.enclosure_triangles * 3 : index_count;
-        if (s.cfg.raster_order == HVK_RASTER_ORDER_NEAR_FIRST) {
-            std::vector<uint32_t> indices;  // the corners of each object in turn, as their vertex records
-            indices.reserve(index_count);
-            for (uint32_t o : near_first(s.scene, s.cfg.eye)) {
-                const UVec4& range = s.scene.host_objects[o].range;
-                for (uint32_t v = 3 * range.x; v < 3 * (range.x + range.y); ++v)
-                    indices.push_back(s.scene.host_corner_vertex[v]);
-            }
-            ordered_indices_ = make_uploaded_buffer(s.ctx, indices.data(), indices.size() * sizeof(uint32_t),
-                                                    VK_BUFFER_USAGE_INDEX_BUFFER_BIT);
-            indices_ = ordered_indices_.buffer;
-            // the enclosure, if any, is last: the meshes before it culled, it drawn whole
-            const uint32_t meshes = index_count - culled_from;
-            draws_ = {{{0, meshes, true}, {meshes, culled_from, false}}};
-        } else {
-            indices_ = s.scene.corner_indices.buffer;
-            draws_ = {{{0, culled_from, false}, {culled_from, index_count - culled_from, true}}};
-        }
+        : width_(s.cfg.width),
+          height_(s.cfg.height),
+          vertices_(s.scene.vertices.buffer),
+          indices_(s.scene.corner_indices.buffer),
+          index_count_(s.scene.triangle_count * 3),
+          culled_from_(s.skip_backfaces ? s.scene.enclosure_triangles * 3 : index_count_) {
         bindings_ = declared_bindings(spirv(Shader::RasterVert));
         for (uint32_t b : declared_bindings(spirv(Shader::RasterFrag)))
             if (std::find(bindings_.begin(), bindings_.end(), b) == bindings_.end()) bindings_.push_back(b);
@@ -112,10 +68,8 @@ class RasterPass : public Pass {
         VkFramebuffer framebuffer = VK_NULL_HANDLE;
         VK_CHECK(vkCreateFramebuffer(s.ctx.device(), &fb, nullptr, &framebuffer));
         framebuffer_ = UniqueFramebuffer(s.ctx.device(), framebuffer);
-        for (const Draw& d : draws_) {
-            UniquePipeline& p = d.cull ? culling_ : pipeline_;
-            if (d.count > 0) p = make_raster_pipeline(s.ctx, pipeline_layout, render_pass_, d.cull);
-        }
+        if (culled_from_ > 0) pipeline_ = make_raster_pipeline(s.ctx, pipeline_layout, render_pass_, false);
+        if (culled_from_ < index_count_) culling_ = make_raster_pipeline(s.ctx, pipeline_layout, render_pass_, true);
     }
 
     void record(VkCommandBuffer cmd) const override {
@@ -136,10 +90,15 @@ class RasterPass : public Pass {
         const VkDeviceSize offset = 0;
         vkCmdBindVertexBuffers(cmd, 0, 1, &vertices_, &offset);
         vkCmdBindIndexBuffer(cmd, indices_, 0, VK_INDEX_TYPE_UINT32);
-        for (const Draw& d : draws_) {
-            if (d.count == 0) continue;
-            vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, d.cull ? culling_ : pipeline_);
-            vkCmdDrawIndexed(cmd, d.count, 1, d.first, 0, 0);
+        // The enclosure (seen from inside) and any mesh the back-face skip cannot prove drawn
+        // whole; then the proven closed meshes with their back faces culled.
+        if (culled_from_ > 0) {
+            vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline_);
+            vkCmdDrawIndexed(cmd, culled_from_, 1, 0, 0, 0);
+        }
+        if (culled_from_ < index_count_) {
+            vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, culling_);
+            vkCmdDrawIndexed(cmd, index_count_ - culled_from_, 1, culled_from_, 0, 0);
         }
         vkCmdEndRenderPass(cmd);
     }
@@ -147,9 +106,9 @@ class RasterPass : public Pass {
  private:
     uint32_t width_, height_;
     VkBuffer vertices_;
-    VkBuffer indices_;           // the scene's index buffer, or ordered_indices_
-    Buffer ordered_indices_;     // HVK_RASTER_ORDER_NEAR_FIRST: the corners object by object, near to far
-    std::array<Draw, 2> draws_;  // in the order they are recorded
+    VkBuffer indices_;
+    uint32_t index_count_;
+    uint32_t culled_from_;  // the first index drawn with back faces culled (index_count_: none)
     std::vector<uint32_t> bindings_;
     UniqueRenderPass render_pass_;
     UniqueFramebuffer framebuffer_;

@@ -5,7 +5,7 @@
 #define HVK_CONSTANTS_H
 
 /* Bumped whenever a struct of hybridvk.h or a value here changes meaning; checked at load. */
-#define HVK_ABI_VERSION 10
+#define HVK_ABI_VERSION 9
 
 /* Status codes of every hvk_* call. */
 #define HVK_OK 0
@@ -93,13 +93,6 @@
 #define HVK_BVH_SAH_SURFACE 0u /* its surface area: rays of every direction alike (MacDonald & Booth 1990) */
 #define HVK_BVH_SAH_LIGHT 1u   /* its solid angle seen from the light: rays that run to the light */
 #define HVK_BVH_SAH_COUNT 2u
-
-/* hvk_config.raster_order: the order the raster pass draws the scene's objects in (its triangles
- * stay in order within each). The depth test keeps the nearest surface either way; only a pixel
- * where two surfaces round to one depth can keep the other (native/pass_raster.cpp). */
-#define HVK_RASTER_ORDER_SCENE 0u      /* as the scene lists them */
-#define HVK_RASTER_ORDER_NEAR_FIRST 1u /* nearest bounding-sphere centre first, the enclosure last */
-#define HVK_RASTER_ORDER_COUNT 2u
 
 /* hvk_config.skips: work skips, each leaving the frame unchanged where its condition holds (the
  * first three the shadow factor, backfaces the G-buffer). */
