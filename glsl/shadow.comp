@@ -18,6 +18,7 @@ layout(local_size_x_id = HVK_SPEC_GROUP_X, local_size_y_id = HVK_SPEC_GROUP_Y) i
 #include "origin.glsl"
 #include "accel.glsl"
 #include "lit.glsl"
+#include "tiles.glsl"
 layout(set = 0, binding = HVK_BINDING_POSITION, rgba32f) uniform readonly image2D g_position;
 layout(set = 0, binding = HVK_BINDING_NORMAL, rgba32f) uniform readonly image2D g_normal;
 layout(set = 0, binding = HVK_BINDING_SHADOW, r32f) uniform writeonly image2D shadow_factor;
@@ -267,7 +268,10 @@ void write_counts(uvec2 px, uint tests, bool answered, bool stopped, uint bundle
 // walks the tree per ray if the list overflowed. Every lane reaches the walk (uniform control
 // flow), with or without rays.
 void bundle_main() {
-    uvec2 column = uvec2(gl_GlobalInvocationID.x, gl_GlobalInvocationID.y * BUNDLE_ROWS);
+    uvec2 tile;
+    if (!strided_tile(gl_WorkGroupSize.xy * uvec2(1u, BUNDLE_ROWS), tile)) return;  // the whole workgroup
+    uvec2 column = uvec2(tile.x * gl_WorkGroupSize.x + gl_LocalInvocationID.x,
+                         (tile.y * gl_WorkGroupSize.y + gl_LocalInvocationID.y) * BUNDLE_ROWS);
     uint casting = 0u, behind = 0u, lit = 0u;  // bit k: pixel k of the column
     vec3 lo = vec3(3.0e38), hi = vec3(-3.0e38);
     for (uint k = 0u; k < BUNDLE_ROWS; ++k) {
@@ -336,8 +340,10 @@ void main() {
 #endif
     const uint lanes = SAMPLE_LANES ? SPP : 1u;
     uint lane = SAMPLE_LANES ? gl_LocalInvocationID.x % SPP : 0u;
-    uvec2 px = uvec2(gl_WorkGroupID.x * (gl_WorkGroupSize.x / lanes) + gl_LocalInvocationID.x / lanes,
-                     gl_GlobalInvocationID.y);
+    uvec2 tile;
+    if (!strided_tile(uvec2(gl_WorkGroupSize.x / lanes, gl_WorkGroupSize.y), tile)) return;  // the whole workgroup
+    uvec2 px = uvec2(tile.x * (gl_WorkGroupSize.x / lanes) + gl_LocalInvocationID.x / lanes,
+                     tile.y * gl_WorkGroupSize.y + gl_LocalInvocationID.y);
     bool inside = px.x < frame.dims.x && px.y < frame.dims.y;
     if (!SAMPLE_LANES && !inside) return;  // with lanes, every invocation must reach the barrier
     ivec2 ip = ivec2(min(px, frame.dims.xy - 1u));

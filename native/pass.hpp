@@ -102,4 +102,13 @@ class ComputePass : public Pass {
 
 constexpr uint32_t groups(uint32_t pixels, uint32_t local_size) { return (pixels + local_size - 1) / local_size; }
 
+// The dispatch of a pass whose shader takes its tile in strided order (glsl/common/tiles.glsl
+// strided_tile): HVK_TILE_STRIPS x M workgroups for tiles_x x tiles_y tiles, M = ceil(tiles / strips).
+struct Dispatch {
+    uint32_t x, y;
+};
+constexpr Dispatch strided_dispatch(uint32_t tiles_x, uint32_t tiles_y) {
+    return {HVK_TILE_STRIPS, groups(tiles_x * tiles_y, HVK_TILE_STRIPS)};
+}
+
 }  // namespace hvk
