@@ -11,6 +11,7 @@ layout(local_size_x = HVK_LOCAL_SIZE, local_size_y = HVK_LOCAL_SIZE) in;
 #include "frame.glsl"
 #include "accel.glsl"
 #include "shading.glsl"
+#include "tiles.glsl"
 layout(set = 0, binding = HVK_BINDING_POSITION, rgba32f) uniform writeonly image2D g_position;
 layout(set = 0, binding = HVK_BINDING_NORMAL, rgba32f) uniform writeonly image2D g_normal;
 layout(set = 0, binding = HVK_BINDING_PHONG, rgba32f) uniform writeonly image2D g_phong;
@@ -21,7 +22,9 @@ layout(set = 0, binding = HVK_BINDING_TRI_SHADING, std430) readonly buffer TriSh
 layout(set = 0, binding = HVK_BINDING_BVH_IDS, std430) readonly buffer BvhIds { uint bvh_ids[]; };
 #endif
 void main() {
-    uvec2 px = gl_GlobalInvocationID.xy;
+    uvec2 tile;
+    if (!strided_tile(gl_WorkGroupSize.xy, tile)) return;
+    uvec2 px = tile * gl_WorkGroupSize.xy + gl_LocalInvocationID.xy;
     if (px.x >= frame.dims.x || px.y >= frame.dims.y) return;
     vec2 ndc = (vec2(px) + 0.5) / vec2(frame.dims.xy) * 2.0 - 1.0;  // row 0 is the top row
     vec3 o = frame.eye.xyz;

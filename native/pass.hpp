@@ -83,6 +83,8 @@ class Pass {
     VkDescriptorSet set = VK_NULL_HANDLE;  // freed with the frame's pool
 };
 
+constexpr uint32_t groups(uint32_t pixels, uint32_t local_size) { return (pixels + local_size - 1) / local_size; }
+
 // A compute pass of one shader: one invocation per pixel in workgroups of group_x x group_y
 // (shader-declared), or a pass that overrides the dispatch.
 class ComputePass : public Pass {
@@ -94,21 +96,16 @@ class ComputePass : public Pass {
     void record(VkCommandBuffer cmd) const override;
 
  protected:
+    // For a shader that takes its tile in strided order (glsl/common/tiles.glsl strided_tile):
+    // HVK_TILE_STRIPS * HVK_TILE_RUN x M workgroups in place of the tiles' grid, M runs a strip.
+    void dispatch_strided_tiles() {
+        groups_y_ = groups(groups_x_ * groups_y_, HVK_TILE_STRIPS * HVK_TILE_RUN);
+        groups_x_ = HVK_TILE_STRIPS * HVK_TILE_RUN;
+    }
     Spirv code_;
     std::vector<uint32_t> bindings_, writes_;
     uint32_t groups_x_, groups_y_;
     UniquePipeline pipeline_;
 };
-
-constexpr uint32_t groups(uint32_t pixels, uint32_t local_size) { return (pixels + local_size - 1) / local_size; }
-
-// The dispatch of a pass whose shader takes its tile in strided order (glsl/common/tiles.glsl
-// strided_tile): HVK_TILE_STRIPS x M workgroups for tiles_x x tiles_y tiles, M = ceil(tiles / strips).
-struct Dispatch {
-    uint32_t x, y;
-};
-constexpr Dispatch strided_dispatch(uint32_t tiles_x, uint32_t tiles_y) {
-    return {HVK_TILE_STRIPS, groups(tiles_x * tiles_y, HVK_TILE_STRIPS)};
-}
 
 }  // namespace hvk

@@ -16,7 +16,9 @@ class PrimaryPass : public ComputePass {
         : ComputePass(spirv(Shader::Primary, s.cfg.accel, s.ctx.info().shader_float64 != 0),
                       {std::begin(kGBufferImages), std::end(kGBufferImages)}, s.cfg.width, s.cfg.height, HVK_LOCAL_SIZE,
                       HVK_LOCAL_SIZE),
-          cfg_(s.cfg) {}
+          cfg_(s.cfg) {
+        dispatch_strided_tiles();
+    }
     const char* name() const override { return "primary"; }
     std::vector<Output> outputs() const override { return gbuffer_outputs(0); }
     void create_pipeline(const PassSetup& s, const FrameOutputs&) override {

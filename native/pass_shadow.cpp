@@ -29,9 +29,7 @@ ShadowPass::ShadowPass(const PassSetup& s)
                       : std::vector<uint32_t>{HVK_BINDING_SHADOW, HVK_BINDING_TEST_COUNTS, HVK_BINDING_SHADOW_AUX},
                   s.cfg.width, s.cfg.height, shadow_group(s.cfg).x, shadow_group(s.cfg).y * shadow_group(s.cfg).rows),
       cfg_(s.cfg) {
-    const Dispatch d = strided_dispatch(groups_x_, groups_y_);  // shadow.comp takes strided tiles
-    groups_x_ = d.x;
-    groups_y_ = d.y;
+    dispatch_strided_tiles();
 }
 
 std::vector<Output> ShadowPass::outputs() const {
