@@ -4,6 +4,7 @@
 #pragma once
 #include <vulkan/vulkan.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <map>
 #include <vector>
@@ -97,10 +98,14 @@ class ComputePass : public Pass {
 
  protected:
     // For a shader that takes its tile in strided order (glsl/common/tiles.glsl strided_tile):
-    // HVK_TILE_STRIPS * HVK_TILE_RUN x M workgroups in place of the tiles' grid, M runs a strip.
+    // strips * HVK_TILE_RUN x M workgroups in place of the tiles' grid, M runs a strip. M is
+    // HVK_TILE_STRIP_RUNS, or half the runs of an image with fewer than twice that many, so that
+    // two threads still take half of every strip each.
     void dispatch_strided_tiles() {
-        groups_y_ = groups(groups_x_ * groups_y_, HVK_TILE_STRIPS * HVK_TILE_RUN);
-        groups_x_ = HVK_TILE_STRIPS * HVK_TILE_RUN;
+        const uint32_t runs = groups(groups_x_ * groups_y_, HVK_TILE_RUN);
+        const uint32_t per_strip = std::clamp(runs / 2, 1u, HVK_TILE_STRIP_RUNS);
+        groups_x_ = groups(runs, per_strip) * HVK_TILE_RUN;
+        groups_y_ = per_strip;
     }
     Spirv code_;
     std::vector<uint32_t> bindings_, writes_;

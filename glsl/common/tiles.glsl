@@ -5,10 +5,11 @@
 // order x fastest (llvmpipe lp_cs_tpool.c, lp_cs_tpool_queue_task: iter_per_thread), so in row
 // order each thread takes a band of the image, and where a band holds more work (the floor under
 // the boxes) one thread still works long after the other is done. So the tiles, in row order, are
-// cut into runs of HVK_TILE_RUN, the runs into HVK_TILE_STRIPS strips of M runs each, and the host
-// dispatches HVK_TILE_STRIPS * HVK_TILE_RUN x M workgroups (native/pass.hpp dispatch_strided_tiles):
-// workgroup (x, b) shades tile x % HVK_TILE_RUN of run b of strip x / HVK_TILE_RUN. A contiguous
-// run of workgroups (b from b0 to b1, every x) then takes the same part of every strip, and one
+// cut into runs of HVK_TILE_RUN, the runs into strips of M runs each (HVK_TILE_STRIP_RUNS, fewer on
+// a small image), and the host dispatches strips * HVK_TILE_RUN x M workgroups (native/pass.hpp
+// dispatch_strided_tiles): workgroup (x, b) shades tile x % HVK_TILE_RUN of run b of strip
+// x / HVK_TILE_RUN. A contiguous run of workgroups (b from b0 to b1, every x) then takes the same
+// part of every strip (for up to M threads), and one
 // thread's workgroups follow each other along runs of neighbouring tiles, whose image rows the
 // CPU's prefetchers stream (tiles one by one from strip to strip, each a cold read of 64 image
 // rows, made the step-1 shadow pass 1.7x as long). Which tile a workgroup shades changes no

@@ -190,8 +190,8 @@
 #define HVK_BUNDLE_HISTOGRAM_BINS 12
 
 #define HVK_LOCAL_SIZE 8             /* compute passes run 8 x 8 invocations per workgroup */
-#define HVK_TILE_STRIPS 64u          /* strided tile order (glsl/common/tiles.glsl): strips of the image */
-#define HVK_TILE_RUN 8u              /* ... each cut into runs of this many tiles in row order */
+#define HVK_TILE_RUN 8u              /* strided tile order (glsl/common/tiles.glsl): tiles a run */
+#define HVK_TILE_STRIP_RUNS 8u       /* ... and runs a strip (fewer on a small image) */
 #define HVK_LANE_SLOTS 1024          /* shared-memory slots of the shadow pass with sample lanes */
 #define HVK_BVH_STACK 64             /* the traversal's stack; the builder never makes a deeper tree */
 #define HVK_BVH_LEAF_BIT 0x80000000u /* marks a BVH child reference as a leaf */
