@@ -100,10 +100,12 @@ class ComputePass : public Pass {
     // For a shader that takes its tile in strided order (glsl/common/tiles.glsl strided_tile):
     // strips * HVK_TILE_RUN x M workgroups in place of the tiles' grid, M runs a strip. M is
     // HVK_TILE_STRIP_RUNS, or half the runs of an image with fewer than twice that many, so that
-    // two threads still take half of every strip each.
+    // two threads still take half of every strip each; or more, where the strips would outnumber
+    // the 65535 workgroups along x that every Vulkan device dispatches (a 32768-pixel square image).
     void dispatch_strided_tiles() {
+        constexpr uint32_t kMaxStrips = 65535 / HVK_TILE_RUN;
         const uint32_t runs = groups(groups_x_ * groups_y_, HVK_TILE_RUN);
-        const uint32_t per_strip = std::clamp(runs / 2, 1u, HVK_TILE_STRIP_RUNS);
+        const uint32_t per_strip = std::max(std::clamp(runs / 2, 1u, HVK_TILE_STRIP_RUNS), groups(runs, kMaxStrips));
         groups_x_ = groups(runs, per_strip) * HVK_TILE_RUN;
         groups_y_ = per_strip;
     }

@@ -9,11 +9,10 @@
 // a small image), and the host dispatches strips * HVK_TILE_RUN x M workgroups (native/pass.hpp
 // dispatch_strided_tiles): workgroup (x, b) shades tile x % HVK_TILE_RUN of run b of strip
 // x / HVK_TILE_RUN. A contiguous run of workgroups (b from b0 to b1, every x) then takes the same
-// part of every strip (for up to M threads), and one
-// thread's workgroups follow each other along runs of neighbouring tiles, whose image rows the
-// CPU's prefetchers stream (tiles one by one from strip to strip, each a cold read of 64 image
-// rows, made the step-1 shadow pass 1.7x as long). Which tile a workgroup shades changes no
-// pixel's answer.
+// part of every strip, for up to M threads, and one thread's workgroups follow each other along
+// runs of neighbouring tiles, whose image rows the CPU's prefetchers stream (single tiles strided
+// from strip to strip each read 64 image rows cold: the step-1 shadow pass took 1.2-1.3x as long,
+// docs/decisions.md). Which tile a workgroup shades changes no pixel's answer.
 #include "frame.glsl"
 
 // The tile of this workgroup, whose invocations shade `footprint` pixels of the image: false for
