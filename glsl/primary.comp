@@ -22,9 +22,9 @@ layout(set = 0, binding = HVK_BINDING_TRI_SHADING, std430) readonly buffer TriSh
 layout(set = 0, binding = HVK_BINDING_BVH_IDS, std430) readonly buffer BvhIds { uint bvh_ids[]; };
 #endif
 void main() {
-    uvec2 tile;
-    if (!strided_tile(gl_WorkGroupSize.xy, tile)) return;
-    uvec2 px = tile * gl_WorkGroupSize.xy + gl_LocalInvocationID.xy;
+    uvec2 first;
+    if (!strided_tile(gl_WorkGroupSize.xy, first)) return;
+    uvec2 px = first + gl_LocalInvocationID.xy;
     if (px.x >= frame.dims.x || px.y >= frame.dims.y) return;
     vec2 ndc = (vec2(px) + 0.5) / vec2(frame.dims.xy) * 2.0 - 1.0;  // row 0 is the top row
     vec3 o = frame.eye.xyz;

@@ -268,10 +268,9 @@ void write_counts(uvec2 px, uint tests, bool answered, bool stopped, uint bundle
 // walks the tree per ray if the list overflowed. Every lane reaches the walk (uniform control
 // flow), with or without rays.
 void bundle_main() {
-    uvec2 tile;
-    if (!strided_tile(gl_WorkGroupSize.xy * uvec2(1u, BUNDLE_ROWS), tile)) return;  // the whole workgroup
-    uvec2 column = uvec2(tile.x * gl_WorkGroupSize.x + gl_LocalInvocationID.x,
-                         (tile.y * gl_WorkGroupSize.y + gl_LocalInvocationID.y) * BUNDLE_ROWS);
+    uvec2 first;
+    if (!strided_tile(gl_WorkGroupSize.xy * uvec2(1u, BUNDLE_ROWS), first)) return;  // the whole workgroup
+    uvec2 column = first + gl_LocalInvocationID.xy * uvec2(1u, BUNDLE_ROWS);
     uint casting = 0u, behind = 0u, lit = 0u;  // bit k: pixel k of the column
     vec3 lo = vec3(3.0e38), hi = vec3(-3.0e38);
     for (uint k = 0u; k < BUNDLE_ROWS; ++k) {
@@ -340,10 +339,9 @@ void main() {
 #endif
     const uint lanes = SAMPLE_LANES ? SPP : 1u;
     uint lane = SAMPLE_LANES ? gl_LocalInvocationID.x % SPP : 0u;
-    uvec2 tile;
-    if (!strided_tile(uvec2(gl_WorkGroupSize.x / lanes, gl_WorkGroupSize.y), tile)) return;  // the whole workgroup
-    uvec2 px = uvec2(tile.x * (gl_WorkGroupSize.x / lanes) + gl_LocalInvocationID.x / lanes,
-                     tile.y * gl_WorkGroupSize.y + gl_LocalInvocationID.y);
+    uvec2 first;
+    if (!strided_tile(uvec2(gl_WorkGroupSize.x / lanes, gl_WorkGroupSize.y), first)) return;  // the whole workgroup
+    uvec2 px = first + gl_LocalInvocationID.xy / uvec2(lanes, 1u);
     bool inside = px.x < frame.dims.x && px.y < frame.dims.y;
     if (!SAMPLE_LANES && !inside) return;  // with lanes, every invocation must reach the barrier
     ivec2 ip = ivec2(min(px, frame.dims.xy - 1u));

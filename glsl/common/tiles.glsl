@@ -15,13 +15,13 @@
 // docs/decisions.md). Which tile a workgroup shades changes no pixel's answer.
 #include "frame.glsl"
 
-// The tile of this workgroup, whose invocations shade `footprint` pixels of the image: false for
-// a workgroup past the last tile (the dispatch rounds up to whole strips).
-bool strided_tile(uvec2 footprint, out uvec2 tile) {
+// The first pixel of this workgroup's tile, whose invocations shade `footprint` pixels of the
+// image: false for a workgroup past the last tile (the dispatch rounds up to whole strips).
+bool strided_tile(uvec2 footprint, out uvec2 first) {
     uvec2 tiles = (frame.dims.xy + footprint - 1u) / footprint;
     uint run = (gl_WorkGroupID.x / HVK_TILE_RUN) * gl_NumWorkGroups.y + gl_WorkGroupID.y;
     uint t = run * HVK_TILE_RUN + gl_WorkGroupID.x % HVK_TILE_RUN;
-    tile = uvec2(t % tiles.x, t / tiles.x);
+    first = uvec2(t % tiles.x, t / tiles.x) * footprint;
     return t < tiles.x * tiles.y;
 }
 #endif
