@@ -68,56 +68,6 @@ struct Threader {
 };
 }  // namespace
 
-std::vector<Vec4> widen_bvh(const std::vector<BvhNode>& nodes, const std::array<float, 3>& light, uint32_t base) {
-    std::vector<Vec4> out;
-    if (nodes.empty()) return out;
-    struct Slot {
-        Vec4 lo, hi;
-    };
-    // The children of binary node n, nearer the light first, empty leaves left out.
-    auto pair = [&](uint32_t n, std::vector<Slot>& v) {
-        const BvhNode& node = nodes[n];
-        const bool left_first =
-            distance2(node.left_min, node.left_max, light) <= distance2(node.right_min, node.right_max, light);
-        const Slot a{node.left_min, node.left_max}, b{node.right_min, node.right_max};
-        for (const Slot& s : {left_first ? a : b, left_first ? b : a})
-            if (!is_empty_leaf(s.lo, s.hi)) v.push_back(s);
-    };
-    // Wide node for binary node n: its children, an interior one replaced by its own two.
-    std::vector<std::pair<uint32_t, uint32_t>> todo{{0u, 0u}};  // (binary node, texel of the wide node)
-    out.resize(8);
-    while (!todo.empty()) {
-        auto [n, at] = todo.back();
-        todo.pop_back();
-        std::vector<Slot> kids, wide;
-        pair(n, kids);
-        for (const Slot& k : kids) {
-            if (is_leaf(k.lo))
-                wide.push_back(k);
-            else
-                pair(bits(k.lo.w), wide);
-        }
-        for (uint32_t i = 0; i < 4; ++i) {
-            Slot s{};
-            set_bits(s.lo.w, HVK_BVH_LEAF_BIT);
-            set_bits(s.hi.w, 0);
-            if (i < wide.size()) {
-                s = wide[i];
-                if (!is_leaf(s.lo)) {
-                    const uint32_t child = uint32_t(out.size());
-                    out.resize(out.size() + 8);
-                    todo.push_back({bits(s.lo.w), child});
-                    set_bits(s.lo.w, base + child);
-                    set_bits(s.hi.w, 0);
-                }
-            }
-            out[at + 2 * i] = s.lo;
-            out[at + 2 * i + 1] = s.hi;
-        }
-    }
-    return out;
-}
-
 std::vector<BvhThreadEntry> thread_bvh(std::vector<BvhNode>& nodes, const std::array<float, 3>& light) {
     Threader t{nodes, light, 4 * uint32_t(nodes.size()), {}, std::vector<bool>(nodes.size(), false)};
     if (nodes.empty()) return {};

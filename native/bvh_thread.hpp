@@ -17,9 +17,4 @@ namespace hvk {
 // its max.w in `nodes` (where bundle traversal reads its entry). Empty for a tree without triangles.
 std::vector<BvhThreadEntry> thread_bvh(std::vector<BvhNode>& nodes, const std::array<float, 3>& light);
 
-// Probe: the tree with 4 children a node (each binary node's interior children replaced by theirs),
-// 8 texels a node at texel `base` on: per slot i, texels 2i (box min, w: reference: wide node texel
-// or HVK_BVH_LEAF_BIT | first triangle) and 2i + 1 (box max, w: leaf triangle count; 0 in an empty slot).
-std::vector<Vec4> widen_bvh(const std::vector<BvhNode>& nodes, const std::array<float, 3>& light, uint32_t base);
-
 }  // namespace hvk

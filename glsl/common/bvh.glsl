@@ -144,41 +144,6 @@ bool bvh_thread_walk(uint start, Ray r, vec3 inv_d, inout float tmax, inout uint
     return false;
 }
 
-// Probe: the any-hit walk over the tree with 4 children a node (native/bvh_thread.hpp widen_bvh).
-bool bvh_wide_walk(uint root, Ray r, vec3 inv_d, inout float tmax, inout uint hit_tri, inout bool found,
-                   inout uint tests, out bool exhausted) {
-    uint stack[HVK_BVH_STACK];
-    uint sp = 0u, node = root;
-    exhausted = false;
-    while (true) {
-        uint next = 0u;
-        bool has_next = false;
-        for (uint i = 0u; i < 4u; ++i) {
-            vec4 lo = bvh_texel(node + 2u * i), hi = bvh_texel(node + 2u * i + 1u);
-            if (COUNT_TESTS) g_box_tests++;
-            bool enter = box_entry(r.o, inv_d, lo.xyz, hi.xyz, tmax) < BVH_MISS;
-            uint ref = floatBitsToUint(lo.w);
-            if (enter && (ref & HVK_BVH_LEAF_BIT) != 0u) {
-                if (test_range(r, ref & ~HVK_BVH_LEAF_BIT, floatBitsToUint(hi.w), true, tmax, hit_tri, found, tests))
-                    return true;
-            } else if (enter) {
-                if (has_next) stack[sp++] = ref;
-                else next = ref;
-                has_next = true;
-            }
-        }
-        if (!has_next) {
-            if (sp == 0u) {
-                exhausted = true;
-                break;
-            }
-            next = stack[--sp];
-        }
-        node = next;
-    }
-    return false;
-}
-
 // The slab test's reciprocal direction. A zero direction component would give 0 * inf = NaN in
 // the slab test when the origin lies on a slab; a tiny one of the same sign gives the same answer
 // without the NaN.
@@ -197,10 +162,7 @@ bool trace_bvh(Ray r, uint start, uint thread_start, bool any_hit, inout float t
     vec3 inv_d = slab_inverse(r.d);
     bool found = false, exhausted;
     LightCone unused;
-    if (any_hit && ANY_HIT_WALK == HVK_WALK_WIDE && start == 0u) {
-        if (bvh_wide_walk(floatBitsToUint(bvh_texel(frame.counts.w + 1u).w), r, inv_d, tmax, hit_tri, found, tests, exhausted))
-            return true;
-    } else if (any_hit && ANY_HIT_WALK != HVK_WALK_STACK ? bvh_thread_walk(thread_start, r, inv_d, tmax, hit_tri, found, tests, exhausted)
+    if (any_hit && ANY_HIT_WALK == HVK_WALK_THREADED ? bvh_thread_walk(thread_start, r, inv_d, tmax, hit_tri, found, tests, exhausted)
                 : bvh_walk(BVH_QUERY_RAY, start, r, inv_d, unused, any_hit, tmax, hit_tri, found, tests, exhausted))
         return true;
     if (COUNT_TESTS && !exhausted) g_truncated = true;  // see ranges.glsl
