@@ -75,11 +75,9 @@ void ensure_bvh(const Context& ctx, BvhCache& cache, SceneBuffers& s, const SahM
         ids.push_back(t);
     }
     auto buffers = std::make_unique<SceneBuffers::BvhBuffers>();
-    const VkBufferUsageFlags address = ctx.info().ray_query ? VK_BUFFER_USAGE_SHADER_DEVICE_ADDRESS_BIT : 0;
     buffers->triangles =
         make_uploaded_buffer(ctx, ordered.data(), ordered.size() * sizeof(ShadowTriangle),
-                             VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | address);
-    if (address) buffers->triangle_address = device_address(ctx, buffers->triangles);
+                             VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
     buffers->triangle_texels = make_texel_view(ctx, buffers->triangles);
     buffers->triangle_texels_whole = texel_view_whole(ctx, buffers->triangles);
     buffers->ids =
@@ -105,11 +103,8 @@ void ensure_bvh_nodes(const Context& ctx, SceneBuffers& s, const std::array<floa
     for (const BvhNode& n : nodes) texels.insert(texels.end(), {n.left_min, n.left_max, n.right_min, n.right_max});
     for (const BvhThreadEntry& e : threaded) texels.insert(texels.end(), {e.min, e.max});
     b.node_texels = {};
-    const VkBufferUsageFlags address = ctx.info().ray_query ? VK_BUFFER_USAGE_SHADER_DEVICE_ADDRESS_BIT : 0;
-    b.nodes =
-        make_uploaded_buffer(ctx, texels.data(), texels.size() * sizeof(Vec4),
-                             VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | address);
-    b.node_address = address ? device_address(ctx, b.nodes) : 0;
+    b.nodes = make_uploaded_buffer(ctx, texels.data(), texels.size() * sizeof(Vec4),
+                                   VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
     b.node_texels = make_texel_view(ctx, b.nodes);
     b.node_texels_whole = texel_view_whole(ctx, b.nodes);
     b.stats.bytes = b.host->stats.bytes - nodes.size() * sizeof(BvhNode) + texels.size() * sizeof(Vec4);

@@ -52,10 +52,6 @@ FrameParams frame_params(const hvk_config& c, const SceneBuffers& scene, bool sk
     p.counts = {scene.object_count, skip_enclosure ? scene.enclosure_triangles : 0, scene.enclosure_triangles,
                 thread_root};
     p.ray = {c.shadow_offset, scene.ulp_origin_offset, scene.ulp_origin_threshold, 0};
-    if (scene.bvh) {
-        const uint64_t n = scene.bvh->node_address, t = scene.bvh->triangle_address;
-        p.addresses = {uint32_t(n), uint32_t(n >> 32), uint32_t(t), uint32_t(t >> 32)};
-    }
     if (map != nullptr) p.map = {1.0f / map->far, float(c.map_size), map->nearest, c.map_bias};
     return p;
 }

@@ -27,9 +27,8 @@ struct FrameParams {
                    // texel
     Vec4 ray;      // shadow-ray origin: fixed offset; ulp rule's absolute offset and its threshold
     Vec4 map;      // shadow map (0 with rays): 1 / far, face size in texels, nearest blocker distance, bias
-    UVec4 addresses;  // device addresses (lo, hi) of the BVH's nodes and of its triangles (0: none)
 };
-static_assert(sizeof(FrameParams) == 64 + 11 * 16, "FrameParams must match frame.glsl");
+static_assert(sizeof(FrameParams) == 64 + 10 * 16, "FrameParams must match frame.glsl");
 static_assert(offsetof(FrameParams, eye) == 64 && offsetof(FrameParams, dims) == 160 &&
                   offsetof(FrameParams, ray) == 192,
               "FrameParams member offsets must match frame.glsl");

@@ -51,11 +51,6 @@ double Renderer::configure(const hvk_config& cfg) {
                                             std::to_string(ctx_.info().max_texel_buffer_elements) +
                                             "; read nodes from a storage buffer instead");
     }
-    const bool addresses = cfg.accel == HVK_ACCEL_BVH && scene_->bvh->node_address != 0;
-    if ((cfg.bvh_node_fetch == HVK_FETCH_ADDRESS || cfg.triangle_fetch == HVK_FETCH_ADDRESS) && !addresses)
-        fail(HVK_ERROR_UNSUPPORTED,
-             "reading through device addresses needs --accel bvh on a device with buffer "
-             "device addresses");
     if (cfg.accel == HVK_ACCEL_RAYQUERY) ensure_ray_query(ctx_, bvh_cache_, *scene_, cfg.as_order);
     const bool whole = cfg.accel == HVK_ACCEL_BVH ? scene_->bvh->triangle_texels_whole : scene_->triangle_texels_whole;
     if (cfg.triangle_fetch == HVK_FETCH_TEXEL && !whole)

@@ -55,7 +55,6 @@ struct SceneBuffers {
         std::shared_ptr<const Bvh> host;        // the built tree, threaded again for another light
         std::array<float, 3> threaded_light{};  // the light `nodes` are threaded for (bvh_thread.hpp)
         bool threaded = false;
-        VkDeviceAddress node_address = 0, triangle_address = 0;  // where the device has buffer addresses
     };
     std::unique_ptr<BvhBuffers> bvh;                // bvh_cache.hpp ensure_bvh
     std::unique_ptr<RayQueryStructures> ray_query;  // accel_structure.hpp ensure_ray_query

@@ -20,11 +20,7 @@ const float BVH_MISS = 3.0e38;
 
 // NODE_FETCH picks where nodes are read from; texel fetches measured faster on lavapipe
 // (native/layouts.hpp BvhNode).
-layout(buffer_reference, std430, buffer_reference_align = 16) readonly buffer BvhTexels { vec4 t[]; };
-vec4 bvh_texel(uint i) {
-    if (NODE_FETCH == HVK_FETCH_ADDRESS) return BvhTexels(frame.addresses.xy).t[i];
-    return NODE_FETCH == HVK_FETCH_TEXEL ? texelFetch(bvh_texels, int(i)) : bvh[i];
-}
+vec4 bvh_texel(uint i) { return NODE_FETCH == HVK_FETCH_TEXEL ? texelFetch(bvh_texels, int(i)) : bvh[i]; }
 
 struct BvhNodePair {
     vec3 lmin, lmax, rmin, rmax;  // the two child boxes

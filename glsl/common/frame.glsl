@@ -22,7 +22,6 @@ struct FrameParams {
                         // distance from the light's centre times x), y texels along a face, z the
                         // nearest distance any map geometry has from the centre, w the lookup's
                         // normal offset in texel footprints
-    uvec4 addresses;    // xy: the BVH node buffer's device address, zw: its triangle buffer's (0: none)
 };
 
 layout(set = 0, binding = HVK_BINDING_FRAME, std140) uniform Frame { FrameParams frame; };

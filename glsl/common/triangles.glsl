@@ -6,20 +6,10 @@
 //   [0] v0.xyz, w unused   [1] v1.xyz   [2] v2.xyz
 // The corners themselves, not v0 + edges: the watertight test needs every shared corner to be
 // the same float in each triangle around it, and v0 + (v1 - v0) is not v1 in float32.
-#extension GL_EXT_buffer_reference : require
-#extension GL_EXT_buffer_reference_uvec2 : require
 #include "spec.glsl"
-#include "frame.glsl"
-// Read through the buffer's device address (frame.addresses.zw; --accel bvh's triangles only):
-// lavapipe gathers such a load for all lanes at once, where a storage-buffer load whose offset
-// differs by lane is a loop over the lanes with a bounds check in each (Mesa, lp_bld_nir_soa.c).
-layout(buffer_reference, std430, buffer_reference_align = 16) readonly buffer TriangleCorners { vec4 c[]; };
 layout(set = 0, binding = HVK_BINDING_TRIANGLES, std430) readonly buffer Triangles { vec4 tri[]; };
 layout(set = 0, binding = HVK_BINDING_TRI_TEXELS) uniform textureBuffer tri_texels;  // the same, 3 RGBA32F texels each
 
 // TRI_FETCH: where corners are read (storage measured faster: native/layouts.hpp ShadowTriangle).
-vec3 tri_corner(uint k) {
-    if (TRI_FETCH == HVK_FETCH_ADDRESS) return TriangleCorners(frame.addresses.zw).c[k].xyz;
-    return TRI_FETCH == HVK_FETCH_TEXEL ? texelFetch(tri_texels, int(k)).xyz : tri[k].xyz;
-}
+vec3 tri_corner(uint k) { return TRI_FETCH == HVK_FETCH_TEXEL ? texelFetch(tri_texels, int(k)).xyz : tri[k].xyz; }
 #endif

@@ -50,8 +50,7 @@
 /* hvk_config.bvh_node_fetch and .triangle_fetch: where the shader reads nodes / triangle corners. */
 #define HVK_FETCH_STORAGE 0u /* storage buffer */
 #define HVK_FETCH_TEXEL 1u   /* uniform texel buffer (RGBA32F textureBuffer) */
-#define HVK_FETCH_ADDRESS 2u /* probe: the buffer's device address (GL_EXT_buffer_reference) */
-#define HVK_FETCH_COUNT 3u
+#define HVK_FETCH_COUNT 2u
 
 /* hvk_config.as_order: the order --accel rayquery hands the triangles to the driver's builder in
  * (Mesa 25.0's lavapipe splits them by that order, not by space). */
