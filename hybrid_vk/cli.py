@@ -558,7 +558,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     devices = list_devices()
     chosen = resolve_device(_device_selector(args.device))
     with Renderer(device=chosen) as r:
-        d = r.device
+        d, heap = r.device, r.heap
     for dev in devices:
         print(f"device {dev.index}: {dev.name} [{dev.device_type}]{'  <- chosen' if dev.name == d.name else ''}")
     print(f"driver: {d.driver}")
@@ -579,6 +579,8 @@ def cmd_info(args: argparse.Namespace) -> int:
     print(f"timestamps: {d.timestamp_valid_bits} valid bits, period {d.timestamp_period_ns} ns")
     compare = "2x2 filtered compare per tap" if d.depth_compare_linear else "one comparison per tap (no D32 filtering)"
     print(f"shadow maps: cube faces up to {d.max_image_dimension_cube} texels; PCF: {compare}")
+    kept = "glibc keeps what the driver frees each frame" if heap == "keep" else "the C library's own policy"
+    print(f"heap: {heap} ({kept}; HYBRIDVK_HEAP)")
     return 0
 
 

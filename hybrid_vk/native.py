@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from . import heap
 from .constants import enum, value
 
 HVK_OK = value("HVK_OK")
@@ -670,6 +671,10 @@ class Renderer:
 
     def __init__(self, device: int = -1, validation: int = 0) -> None:
         self._handle: ctypes.c_void_p | None = None  # set first: __del__ runs even if creation fails
+        try:
+            self.heap = heap.apply_policy()  # before lavapipe's first allocation (heap.py)
+        except heap.HeapPolicyError as e:
+            raise NativeError(HVK_ERROR_INVALID_ARGUMENT, str(e)) from None
         lib = _load()
         self._lib = lib
         handle = ctypes.c_void_p()

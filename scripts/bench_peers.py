@@ -54,7 +54,7 @@ COLUMNS = [
     "seed", "surface_pixels", "shadow_rays", "rays_cast", "primary_rays", "build_ms", "first_query_ms",
     "shadow_ms", "shadow_ms_min", "shadow_ms_max", "mrays_per_s", "primary_ms", "frame_ms", "fps",
     "mrays_vs_ours", "fps_vs_ours", "check_pixels", "segments_vs_reference", "pixels_vs_reference",
-    "pixels_vs_ours", "primary_vs_gbuffer", "reps", "warmup", "commit", "date",
+    "pixels_vs_ours", "primary_vs_gbuffer", "reps", "warmup", "heap", "commit", "date",
 ]  # fmt: skip
 
 # The targets set for us, as the best CPU peer's figures on a 2-core machine (shadow Mrays/s, frame
@@ -213,7 +213,7 @@ def run_step(
     base = {"device": r.device.name, "driver": r.device.driver, "width": width, "height": height, "step": step,
             "triangles": scene.triangle_count, "spp": cfg.spp, "seed": cfg.seed, "surface_pixels": pixels,
             "shadow_rays": len(shadow_rays), "primary_rays": len(primary), "check_pixels": n_check,
-            "reps": args.reps, "warmup": args.warmup, **stamp}  # fmt: skip
+            "reps": args.reps, "warmup": args.warmup, "heap": r.heap, **stamp}  # fmt: skip
     ours = times["hybridvk"]
     ours_mrays = len(shadow_rays) / (_median(ours.shadow) * 1e3)
     ours_fps = 1000.0 / _median(ours.frame)

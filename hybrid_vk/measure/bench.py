@@ -28,7 +28,7 @@ CSV_COLUMNS_TEMPLATE = [
     "gpu_ms", "shadow_rays", "rays_cast", "mrays_per_s", "ray_triangle_tests", "gtests_per_s",
     "pipeline_ms", "first_frame_ms", "upload_ms", "bvh_build_ms", "bvh_nodes", "bvh_depth", "as_build_ms",
     "device_peak_mib",
-    "commit", "date",
+    "heap", "commit", "date",
 ]  # fmt: skip
 
 
@@ -195,7 +195,7 @@ def run_sweep(
     resolutions x accel modes. `done` holds rows of cases measured before (bench --resume): they
     are kept as they are, not run again. Raises SweepInterrupted on SIGINT or SIGTERM."""
     done = done or {}
-    stamp = {"commit": source_commit(), "date": utc_now()}
+    stamp = {"heap": renderer.heap, "commit": source_commit(), "date": utc_now()}
     keys = [(step, w, h, req) for step, _ in scenes for w, h in spec.resolutions for req in spec.accels]
     rows: dict[CaseKey, dict[str, object]] = {}
     try:

@@ -105,6 +105,7 @@ def test_bench_writes_csv_plot_and_table(tmp_path: Path, cli: Cli) -> None:
     assert len(rows) == 2 * 2 * 2  # resolutions x steps x accel
     for r in rows:
         assert r["device"] and r["driver"] and r["commit"] and r["date"]
+        assert r["heap"] == "keep"  # HYBRIDVK_HEAP unset (hybrid_vk/heap.py)
         assert float(r["fps"]) > 0 and float(r["frame_ms_p5"]) <= float(r["frame_ms"]) <= float(r["frame_ms_p95"])
         assert int(r["shadow_rays"]) == int(r["width"]) * int(r["height"]) * 3  # the camera sees walls everywhere
         assert int(r["ray_triangle_tests"]) > 0
@@ -176,6 +177,9 @@ def test_info(tmp_path: Path, cli: Cli) -> None:
     p = cli.run(["info"], tmp_path)
     assert p.returncode == 0, p.stderr
     assert "maxStorageBufferRange" in p.stdout and "driver:" in p.stdout and "<- chosen" in p.stdout
+    assert "heap: keep (" in p.stdout
+    p = cli.run(["info"], tmp_path, {"HYBRIDVK_HEAP": "system"})
+    assert p.returncode == 0 and "heap: system (" in p.stdout
 
 
 def test_help_everywhere(tmp_path: Path, cli: Cli) -> None:
@@ -241,6 +245,15 @@ def test_bad_validation_variable(tmp_path: Path, cli: Cli) -> None:
     assert (
         p.returncode == 2 and p.stderr.strip() == "hybridvk: error: bad HYBRIDVK_VALIDATION 'yes': expected 0, 1 or 2"
     )
+
+
+def test_bad_heap_variable(tmp_path: Path, cli: Cli) -> None:
+    p = cli.run(["render", "--res", "8x8"], tmp_path, {"HYBRIDVK_HEAP": "forever"})
+    assert (
+        p.returncode == 2
+        and p.stderr.strip() == "hybridvk: error: bad HYBRIDVK_HEAP 'forever': expected keep or system"
+    )
+    assert not list(tmp_path.glob("*.png"))  # nothing half-written
 
 
 def test_seeds_mean_one_thing(tmp_path: Path, cli: Cli) -> None:
