@@ -4,12 +4,12 @@ lavapipe allocates and frees its per-frame working memory (the rasterizer's bins
 command state) every frame. By default glibc returns the freed top of each arena to the system
 once it passes a threshold, so the next frame faults the same pages in again: a third of the
 step-10 raster pass's queue thread was in the kernel (page faults and cleared pages;
-docs/results.md, "The raster pass at large steps"). Told to keep it (mallopt M_TRIM_THRESHOLD and
-M_TOP_PAD, the same as glibc's MALLOC_TRIM_THRESHOLD_ and MALLOC_TOP_PAD_), the frames reuse
-their pages: the measured frame times are in docs/results.md and docs/decisions.md.
+docs/results.md, "Both cores at work"). Told to keep it (mallopt M_TRIM_THRESHOLD and M_TOP_PAD,
+the same as glibc's MALLOC_TRIM_THRESHOLD_ and MALLOC_TOP_PAD_), the frames reuse their pages
+(the A/B is in the same section).
 
-A process-wide setting, so it is the host's choice: `HYBRIDVK_HEAP=keep` (the default) or
-`system` (glibc's own policy, to repeat the A/B). Where the C library is not glibc (no mallopt),
+A process-wide setting, made when a Renderer opens (the process's heap then stays at its peak):
+`HYBRIDVK_HEAP=keep` (the default) or `system` (glibc's own policy, to repeat the A/B). Where the C library is not glibc (no mallopt),
 nothing is changed and the policy reads `system`.
 """
 
