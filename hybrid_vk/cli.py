@@ -580,7 +580,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     compare = "2x2 filtered compare per tap" if d.depth_compare_linear else "one comparison per tap (no D32 filtering)"
     print(f"shadow maps: cube faces up to {d.max_image_dimension_cube} texels; PCF: {compare}")
     kept = "glibc keeps what the driver frees each frame" if heap == "keep" else "the C library's own policy"
-    print(f"heap: {heap} ({kept}; HYBRIDVK_HEAP)")
+    print(f"host heap: {heap} ({kept}; HYBRIDVK_HEAP)")
     return 0
 
 

@@ -9,8 +9,8 @@ the same as glibc's MALLOC_TRIM_THRESHOLD_ and MALLOC_TOP_PAD_), the frames reus
 (the A/B is in the same section).
 
 A process-wide setting, made when a Renderer opens (the process's heap then stays at its peak):
-`HYBRIDVK_HEAP=keep` (the default) or `system` (glibc's own policy, to repeat the A/B). Where the C library is not glibc (no mallopt),
-nothing is changed and the policy reads `system`.
+`HYBRIDVK_HEAP=keep` (the default) or `system` (glibc's own policy, to repeat the A/B). Where the
+C library is not glibc (no mallopt), nothing is changed and the policy reads `system`.
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ _M_MMAP_THRESHOLD = -3
 _TRIM_THRESHOLD = 2**31 - 1
 _TOP_PAD = 256 << 20
 # Blocks from this size on are mapped apart and unmapped when freed: glibc's default. Setting the
-# two above freezes the threshold where it stands (no more raising it as large blocks are freed),
-# and by the time a renderer opens, the process's numpy arrays have often raised it to its 32 MiB
-# ceiling, which measured slower than the default (docs/results.md); so it is set back.
+# two above freezes the threshold where it stands (glibc stops raising it as large blocks are
+# freed), and by the time a renderer opens the process's numpy arrays may have raised it up to
+# 32 MiB; set back to the default, the policy is the measured one whatever came before.
 _MMAP_THRESHOLD = 128 << 10
 
 

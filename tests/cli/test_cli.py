@@ -177,9 +177,9 @@ def test_info(tmp_path: Path, cli: Cli) -> None:
     p = cli.run(["info"], tmp_path)
     assert p.returncode == 0, p.stderr
     assert "maxStorageBufferRange" in p.stdout and "driver:" in p.stdout and "<- chosen" in p.stdout
-    assert "heap: keep (" in p.stdout
+    assert "host heap: keep (" in p.stdout
     p = cli.run(["info"], tmp_path, {"HYBRIDVK_HEAP": "system"})
-    assert p.returncode == 0 and "heap: system (" in p.stdout
+    assert p.returncode == 0 and "host heap: system (" in p.stdout
 
 
 def test_help_everywhere(tmp_path: Path, cli: Cli) -> None:
