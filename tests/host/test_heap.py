@@ -4,6 +4,7 @@ interpreter, since the policy is the process's."""
 
 from __future__ import annotations
 
+import ctypes
 import os
 import subprocess
 import sys
@@ -45,14 +46,11 @@ def run_child(policy: str | None) -> tuple[str, int]:
     return name, int(arena)
 
 
-def glibc() -> bool:
-    try:
-        return os.confstr("CS_GNU_LIBC_VERSION") is not None
-    except (AttributeError, ValueError, OSError):  # no confstr, or a C library that does not know the name
-        return False
+# What the child calls: mallopt (the policy) and mallinfo2 (glibc 2.33 on).
+GLIBC = all(hasattr(ctypes.CDLL(None), f) for f in ("mallopt", "mallinfo2"))
 
 
-@pytest.mark.skipif(not glibc(), reason="the policy is glibc's mallopt")
+@pytest.mark.skipif(not GLIBC, reason="the policy is glibc's mallopt; the child reads glibc's mallinfo2")
 def test_keep_holds_freed_memory_the_default_returns() -> None:
     kept, kept_arena = run_child(None)  # unset: keep
     system, system_arena = run_child("system")
