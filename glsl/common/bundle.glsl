@@ -281,4 +281,61 @@ uint bundle_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uin
     }
     return blocked;
 }
+// Probe (ANY_HIT_WALK == HVK_WALK_LANES): one any-hit segment, the same in every lane, walked by
+// the whole subgroup through the 8-wide tree (native/bvh_thread.hpp widen_bvh8): lane i reads and
+// slab-tests child slot i of each node and tests the triangles of its own entered leaf; the
+// walk goes down into the first entered interior child, the others kept on a stack of
+// (node texel | remaining slot mask << 24). Uniform control flow, 8 lanes.
+uint lane_pick(uint v, uint k) {
+    uint r = subgroupBroadcast(v, 0u);
+    r = k == 1u ? subgroupBroadcast(v, 1u) : r;
+    r = k == 2u ? subgroupBroadcast(v, 2u) : r;
+    r = k == 3u ? subgroupBroadcast(v, 3u) : r;
+    r = k == 4u ? subgroupBroadcast(v, 4u) : r;
+    r = k == 5u ? subgroupBroadcast(v, 5u) : r;
+    r = k == 6u ? subgroupBroadcast(v, 6u) : r;
+    r = k == 7u ? subgroupBroadcast(v, 7u) : r;
+    return r;
+}
+
+bool bvh_lanes_walk(uint root, Ray r, vec3 inv_d, inout uint tests) {
+    uint stack[HVK_BVH_STACK];
+    uint sp = 0u, node = root;
+    uint lane = gl_SubgroupInvocationID & 7u;
+    while (true) {
+        vec4 lo = bvh_texel(node + 2u * lane), hi = bvh_texel(node + 2u * lane + 1u);
+        uint ref = floatBitsToUint(lo.w), count = floatBitsToUint(hi.w);
+        bool leaf = (ref & HVK_BVH_LEAF_BIT) != 0u;
+        bool enter = !(leaf && count == 0u) && box_entry(r.o, inv_d, lo.xyz, hi.xyz, 1.0) < BVH_MISS;
+        if (COUNT_TESTS && !(leaf && count == 0u)) g_box_tests++;
+        bool hit = false;
+        if (enter && leaf) {
+            uint first = ref & ~HVK_BVH_LEAF_BIT;
+            for (uint j = 0u; j < count; ++j) {
+                float t;
+                if (COUNT_TESTS) tests++;
+                if (hit_triangle(r, first + j, 1.0, t)) {
+                    hit = true;
+                    break;
+                }
+            }
+        }
+        if (subgroupAny(hit)) return true;
+        uint inner = subgroupBallot(enter && !leaf).x;
+        if (inner != 0u) {
+            uint rest = inner & (inner - 1u);
+            if (rest != 0u) stack[sp++] = node | (rest << 24);
+            node = lane_pick(ref, uint(findLSB(inner)));
+        } else {
+            if (sp == 0u) return false;
+            uint e = stack[--sp];
+            uint parent = e & 0xffffffu, m = e >> 24;
+            uint k = uint(findLSB(m));
+            m &= m - 1u;
+            if (m != 0u) stack[sp++] = parent | (m << 24);
+            node = floatBitsToUint(bvh_texel(parent + 2u * k).w);
+        }
+    }
+    return false;
+}
 #endif
