@@ -308,7 +308,6 @@ bool bvh_lanes_walk(uint root, Ray r, vec3 inv_d, inout uint tests) {
         bool leaf = (ref & HVK_BVH_LEAF_BIT) != 0u;
         bool enter = !(leaf && count == 0u) && box_entry(r.o, inv_d, lo.xyz, hi.xyz, 1.0) < BVH_MISS;
         if (COUNT_TESTS && !(leaf && count == 0u)) g_box_tests++;
-        if (COUNT_TESTS && lane == 0u) g_walk_box_tests++;  // probe: node visits, in walk_box_tests
         bool hit = false;
         if (enter && leaf) {
             uint first = ref & ~HVK_BVH_LEAF_BIT;
