@@ -330,74 +330,7 @@ void bundle_main() {
 }
 #endif
 
-#ifdef HVK_ACCEL_BUNDLES
-// Probe (ANY_HIT_WALK == HVK_WALK_LANES, per-ray traversal): each lane sets up its pixel's rays,
-// and the subgroup walks them one at a time (bvh_lanes_walk), the ray read from shared memory.
-shared vec4 lanes_ray[64 * 4];
-void lanes_main() {
-    uvec2 first;
-    if (!strided_tile(gl_WorkGroupSize.xy, first)) return;  // the whole workgroup
-    uvec2 px = first + gl_LocalInvocationID.xy;
-    bool inside = px.x < frame.dims.x && px.y < frame.dims.y;
-    ivec2 ip = ivec2(min(px, frame.dims.xy - 1u));
-    Surface q = surface_at(ip);
-    uint kind = pixel_kind(inside, q);
-    uint tests = 0u;
-    float blocked = kind == PIXEL_BEHIND ? float(SPP) : 0.0;
-    uint lane = gl_SubgroupInvocationID & 7u;
-    uint slot = 4u * (gl_SubgroupID * 8u + lane);
-    uint root = floatBitsToUint(bvh_texel(frame.counts.w + 1u).w);
-    for (uint s = 0u; s < SPP; ++s) {
-        vec3 x = light_point(px, s, frame.dims.z, q.o, frame.light.xyz, frame.light.w);
-        bool live = kind == PIXEL_CASTS && dot(q.n, x - q.p) > 0.0;
-        if (kind == PIXEL_CASTS && !live) blocked += 1.0;
-        Ray r = make_ray(q.o, x - q.o);
-        vec3 inv_d = slab_inverse(r.d);
-        subgroupBarrier();
-        lanes_ray[slot] = vec4(r.o, intBitsToFloat(r.k.x | (r.k.y << 2) | (r.k.z << 4)));
-        lanes_ray[slot + 1u] = vec4(r.d, 0.0);
-        lanes_ray[slot + 2u] = vec4(r.shear, 0.0);
-        lanes_ray[slot + 3u] = vec4(inv_d, 0.0);
-        subgroupMemoryBarrierShared();
-        subgroupBarrier();
-        uint lives = subgroupBallot(live).x;
-        while (lives != 0u) {
-            uint k = uint(findLSB(lives));
-            lives &= lives - 1u;
-            uint at = 4u * (gl_SubgroupID * 8u + k);
-            vec4 a = lanes_ray[at];
-            Ray rk;
-            rk.o = a.xyz;
-            int bits = floatBitsToInt(a.w);
-            rk.k = ivec3(bits & 3, (bits >> 2) & 3, (bits >> 4) & 3);
-            rk.d = lanes_ray[at + 1u].xyz;
-            rk.shear = lanes_ray[at + 2u].xyz;
-            vec3 ik = lanes_ray[at + 3u].xyz;
-            bool b = false;
-            float tmax = 1.0;
-            uint hit;
-            bool found = false;
-            uint skipped = frame.counts.y;
-            if (test_range(rk, skipped, frame.counts.z - min(skipped, frame.counts.z), true, tmax, hit, found, tests))
-                b = true;
-            else if (frame.dims.w != frame.counts.z)
-                b = bvh_lanes_walk(root, rk, ik, tests);
-            if (b && lane == k) blocked += 1.0;
-        }
-    }
-    if (!inside) return;
-    imageStore(shadow_factor, ip, vec4(blocked / float(SPP)));
-    if (COUNT_TESTS) write_counts(px, tests, kind == PIXEL_BEHIND || kind == PIXEL_LIT, false, 0u, 0u, 0u);
-}
-#endif
-
 void main() {
-#ifdef HVK_ACCEL_BUNDLES
-    if (!BUNDLES && ANY_HIT_WALK == HVK_WALK_LANES && !SAMPLE_LANES && ADAPTIVE == 0u) {
-        lanes_main();
-        return;
-    }
-#endif
 #ifdef HVK_ACCEL_BUNDLES
     if (BUNDLES) {
         bundle_main();

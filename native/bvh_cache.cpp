@@ -102,12 +102,6 @@ void ensure_bvh_nodes(const Context& ctx, SceneBuffers& s, const std::array<floa
     texels.reserve(4 * nodes.size() + 2 * threaded.size());
     for (const BvhNode& n : nodes) texels.insert(texels.end(), {n.left_min, n.left_max, n.right_min, n.right_max});
     for (const BvhThreadEntry& e : threaded) texels.insert(texels.end(), {e.min, e.max});
-    if (!threaded.empty()) {  // probe: the wide tree behind the entries; its root's texel in the root entry's max.w
-        const auto base = uint32_t(texels.size());
-        const std::vector<Vec4> wide = widen_bvh8(nodes, light, base);
-        std::memcpy(&texels[4 * nodes.size() + 1].w, &base, sizeof base);
-        texels.insert(texels.end(), wide.begin(), wide.end());
-    }
     b.node_texels = {};
     b.nodes = make_uploaded_buffer(ctx, texels.data(), texels.size() * sizeof(Vec4),
                                    VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);

@@ -68,65 +68,6 @@ struct Threader {
 };
 }  // namespace
 
-std::vector<Vec4> widen_bvh8(const std::vector<BvhNode>& nodes, const std::array<float, 3>& light, uint32_t base) {
-    std::vector<Vec4> out;
-    if (nodes.empty()) return out;
-    struct Slot {
-        Vec4 lo, hi;
-    };
-    auto area = [](const Slot& s) {
-        const float d[3] = {s.hi.x - s.lo.x, s.hi.y - s.lo.y, s.hi.z - s.lo.z};
-        return d[0] * d[1] + d[1] * d[2] + d[2] * d[0];
-    };
-    // The children of binary node n, nearer the light first, empty leaves left out.
-    auto pair = [&](uint32_t n) {
-        const BvhNode& node = nodes[n];
-        const bool left_first =
-            distance2(node.left_min, node.left_max, light) <= distance2(node.right_min, node.right_max, light);
-        const Slot a{node.left_min, node.left_max}, b{node.right_min, node.right_max};
-        std::vector<Slot> v;
-        for (const Slot& s : {left_first ? a : b, left_first ? b : a})
-            if (!is_empty_leaf(s.lo, s.hi)) v.push_back(s);
-        return v;
-    };
-    std::vector<std::pair<uint32_t, uint32_t>> todo{{0u, 0u}};  // (binary node, texel of the wide node)
-    out.resize(16);
-    while (!todo.empty()) {
-        auto [n, at] = todo.back();
-        todo.pop_back();
-        std::vector<Slot> wide = pair(n);
-        while (true) {  // open the largest interior slot while its two children fit
-            int best = -1;
-            for (size_t i = 0; i < wide.size(); ++i)
-                if (!is_leaf(wide[i].lo) && (best < 0 || area(wide[i]) > area(wide[size_t(best)]))) best = int(i);
-            if (best < 0) break;
-            std::vector<Slot> kids = pair(bits(wide[size_t(best)].lo.w));
-            if (wide.size() - 1 + kids.size() > 8) break;
-            wide.erase(wide.begin() + best);
-            wide.insert(wide.begin() + best, kids.begin(), kids.end());
-        }
-        for (uint32_t i = 0; i < 8; ++i) {
-            Slot s{};
-            set_bits(s.lo.w, HVK_BVH_LEAF_BIT);
-            set_bits(s.hi.w, 0);
-            if (i < wide.size()) {
-                s = wide[i];
-                if (!is_leaf(s.lo)) {
-                    const uint32_t child = uint32_t(out.size());
-                    out.resize(out.size() + 16);
-                    todo.push_back({bits(s.lo.w), child});
-                    set_bits(s.lo.w, base + child);
-                    set_bits(s.hi.w, 0);
-                }
-            }
-            out[at + 2 * i] = s.lo;
-            out[at + 2 * i + 1] = s.hi;
-        }
-    }
-    if (base + out.size() >= (1u << 24)) fail(HVK_ERROR_UNSUPPORTED, "probe: wide tree beyond 2^24 texels");
-    return out;
-}
-
 std::vector<BvhThreadEntry> thread_bvh(std::vector<BvhNode>& nodes, const std::array<float, 3>& light) {
     Threader t{nodes, light, 4 * uint32_t(nodes.size()), {}, std::vector<bool>(nodes.size(), false)};
     if (nodes.empty()) return {};

@@ -17,10 +17,4 @@ namespace hvk {
 // its max.w in `nodes` (where bundle traversal reads its entry). Empty for a tree without triangles.
 std::vector<BvhThreadEntry> thread_bvh(std::vector<BvhNode>& nodes, const std::array<float, 3>& light);
 
-// Probe: the tree with up to 8 children a node (interior children replaced by their own two, the
-// largest box first, until 8), 16 texels a node at texel `base` on: slot i is texels 2i (box min,
-// w: HVK_BVH_LEAF_BIT | first triangle, or the child node's texel) and 2i + 1 (box max, w: leaf
-// triangle count; an empty slot is a leaf of 0 triangles). Slots nearer the light first.
-std::vector<Vec4> widen_bvh8(const std::vector<BvhNode>& nodes, const std::array<float, 3>& light, uint32_t base);
-
 }  // namespace hvk

@@ -85,8 +85,7 @@
 /* hvk_config.any_hit_walk: how --accel bvh's any-hit rays walk the tree (glsl/common/bvh.glsl). */
 #define HVK_WALK_THREADED 0u /* the threaded entries, skip pointers, no stack (native/bvh_thread.hpp) */
 #define HVK_WALK_STACK 1u    /* the nodes with a stack, the nearer child first (as closest-hit rays do) */
-#define HVK_WALK_LANES 2u     /* probe: 8 children a node, one ray walked by the whole subgroup, lane i tests child i */
-#define HVK_WALK_COUNT 3u
+#define HVK_WALK_COUNT 2u
 
 /* hvk_config.bvh_sah: what the BVH builder's surface area heuristic weighs a box by, the chance
  * that a ray meets it (native/bvh.cpp). Any tree gives the same any-hit answers; the measure only
