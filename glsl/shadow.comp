@@ -273,10 +273,12 @@ void bundle_main() {
     uvec2 column = first + gl_LocalInvocationID.xy * uvec2(1u, BUNDLE_ROWS);
     uint casting = 0u, behind = 0u, lit = 0u;  // bit k: pixel k of the column
     vec3 lo = vec3(3.0e38), hi = vec3(-3.0e38);
+    Surface rows[BUNDLE_ROWS];  // the G-buffer read once a pixel: its loads led the step-1 JIT profile
     for (uint k = 0u; k < BUNDLE_ROWS; ++k) {
         uvec2 px = column + uvec2(0u, k);
         bool inside = px.x < frame.dims.x && px.y < frame.dims.y;
         Surface q = surface_at(ivec2(min(px, frame.dims.xy - 1u)));
+        rows[k] = q;
         uint kind = pixel_kind(inside, q);
         if (kind == PIXEL_CASTS) {
             casting |= 1u << k;
@@ -313,7 +315,7 @@ void bundle_main() {
         bool stopped = false;
         float blocked = (behind & (1u << k)) != 0u ? float(SPP) : 0.0;
         Aux aux = Aux(0.0, 0.0, 3.0e38);
-        Surface q = surface_at(ip);
+        Surface q = rows[k];
         // every lane, with rays or not: the bundle's loops are the subgroup's
         if (subgroupAny(casts)) blocked += cast_rays_bundled(px, q, casts, listed, tests, stopped, aux);
         if (!inside) continue;
