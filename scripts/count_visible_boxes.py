@@ -39,31 +39,33 @@ def owning_sphere(points: npt.NDArray[np.float64], spheres: npt.NDArray[np.float
     return owner
 
 
+def visible_boxes(r: Renderer, step: int, res: tuple[int, int]) -> dict[str, object]:
+    """One frame of thesis step `step`: its boxes, those with a pixel, and the pixels they cover."""
+    scene = thesis_scene(step)
+    upload(r, scene)
+    r.configure(frame_config(scene, *res, accel="bvh"))
+    r.render(1)
+    position, _ = r.read_gbuffer()
+    points = position[..., :3][position[..., 3] != 0.0].reshape(-1, 3).astype(np.float64)
+    boxes = scene.object_spheres()[1:].astype(np.float64)  # object 0 is the room
+    owner = owning_sphere(points, boxes)
+    visible = int(np.unique(owner[owner >= 0]).size)
+    return {"step": step, "boxes": len(boxes), "visible_boxes": visible, "visible_share": visible / len(boxes),
+            "box_pixels": int((owner >= 0).sum()), "surface_pixels": len(points)}  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", default="5,7,10")
     ap.add_argument("--res", type=resolution, default=(640, 480))
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
-    stamp = {"commit": source_commit(), "date": utc_now()}
-    rows: list[dict[str, object]] = []
+    provenance = {"width": args.res[0], "height": args.res[1], "commit": source_commit(), "date": utc_now()}
     with Renderer() as r:
-        for step in (int(s) for s in args.steps.split(",")):
-            scene = thesis_scene(step)
-            upload(r, scene)
-            r.configure(frame_config(scene, *args.res, accel="bvh"))
-            r.render(1)
-            position, _ = r.read_gbuffer()
-            points = position[..., :3][position[..., 3] != 0.0].reshape(-1, 3).astype(np.float64)
-            boxes = scene.object_spheres()[1:].astype(np.float64)  # object 0 is the room
-            owner = owning_sphere(points, boxes)
-            visible = int(np.unique(owner[owner >= 0]).size)
-            rows.append({
-                "device": r.device.name, "driver": r.device.driver, "width": args.res[0], "height": args.res[1],
-                "step": step, "boxes": len(boxes), "visible_boxes": visible, "visible_share": visible / len(boxes),
-                "box_pixels": int((owner >= 0).sum()), "surface_pixels": len(points), **stamp,
-            })  # fmt: skip
-            print(f"step {step:2d}: {visible} of {len(boxes)} boxes seen ({visible / len(boxes):.1%})")
+        device = {"device": r.device.name, "driver": r.device.driver}
+        rows = [{**device, **visible_boxes(r, int(s), args.res), **provenance} for s in args.steps.split(",")]
+    for row in rows:
+        print(f"step {row['step']:2}: {row['visible_boxes']} of {row['boxes']} boxes seen ({row['visible_share']:.1%})")
     print(f"wrote {write_csv(rows, args.out, COLUMNS)}")
 
 
