@@ -51,11 +51,13 @@ const vec3 KDOP_DIRS[SHAFT_PLANES] = vec3[](vec3(KDOP_C, KDOP_C, KDOP_C), vec3(K
                                             vec3(-KDOP_C, -KDOP_C, KDOP_C), vec3(-KDOP_C, -KDOP_C, -KDOP_C));
 
 // The convex hull of every segment from a casting lane's origin to the light ball, bounded by its
-// box and SHAFT_PLANES half-spaces m . x <= d.
+// box and SHAFT_PLANES half-spaces m . x <= d, one a lane: lane i holds plane i % SHAFT_PLANES (the
+// walk needs 8 lanes, bundle_collect). Spread so, a box's 8 plane tests are one vector operation
+// where every lane would otherwise repeat all 8, and the shaft takes 4 registers, not 32.
 struct Shaft {
     vec3 lo, hi;
-    vec3 m[SHAFT_PLANES];
-    float d[SHAFT_PLANES];
+    vec3 m;
+    float d;
 };
 
 // The candidate list, spread over the subgroup's first 8 lanes: lane j holds word j of each
@@ -121,28 +123,25 @@ Shaft make_shaft(vec3 lo, vec3 hi) {
     // A plane touching the balls (c, rho) and (centre, rl) on the same side has m . w = (rho - rl) / dist.
     float sn = dist > 0.0 ? clamp((rho - rl) / dist, -1.0, 1.0) : 0.0;
     float cs = sqrt(max(0.0, 1.0 - sn * sn));
-    for (uint k = 0u; k < SHAFT_PLANES; ++k) {
-        vec3 m = BUNDLE_BOUND == HVK_BUNDLE_BOUND_KDOP ? KDOP_DIRS[k]
-                                                       : cs * (SHAFT_DIRS[k].x * t1 + SHAFT_DIRS[k].y * t2) + sn * w;
-        s.m[k] = m;
-        // The origins' box's corner farthest along m, and the ball's; |m|_1 <= sqrt(3) |m| < 2
-        // bounds the rounding of a dot product with m.
-        vec3 far = mix(lo, hi, greaterThan(m, vec3(0.0)));
-        s.d[k] = max(dot(m, far), dot(m, centre) + rl * length(m)) + 2.0 * g;
-    }
+    uint k = gl_SubgroupInvocationID % SHAFT_PLANES;
+    vec3 m = BUNDLE_BOUND == HVK_BUNDLE_BOUND_KDOP ? KDOP_DIRS[k]
+                                                   : cs * (SHAFT_DIRS[k].x * t1 + SHAFT_DIRS[k].y * t2) + sn * w;
+    s.m = m;
+    // The origins' box's corner farthest along m, and the ball's; |m|_1 <= sqrt(3) |m| < 2
+    // bounds the rounding of a dot product with m.
+    vec3 far = mix(lo, hi, greaterThan(m, vec3(0.0)));
+    s.d = max(dot(m, far), dot(m, centre) + rl * length(m)) + 2.0 * g;
     return s;
 }
 
 // False only when the box lies wholly outside the shaft (up to the rounding of its own corners'
-// dot products, SHAFT_ULPS of its largest coordinate): the n-vertex test, plane by plane.
+// dot products, SHAFT_ULPS of its largest coordinate): the n-vertex test, each lane its own plane.
+// The box is the same in every lane (uniform control flow, bundle_collect).
 bool box_meets_shaft(vec3 lo, vec3 hi, Shaft s) {
     if (any(greaterThan(lo, s.hi)) || any(lessThan(hi, s.lo))) return false;
     float slack = 2.0 * SHAFT_ULPS * max(max_abs(lo), max_abs(hi));
-    for (uint k = 0u; k < SHAFT_PLANES; ++k) {
-        vec3 near = mix(hi, lo, greaterThan(s.m[k], vec3(0.0)));  // the corner least along m
-        if (dot(s.m[k], near) - slack > s.d[k]) return false;
-    }
-    return true;
+    vec3 near = mix(hi, lo, greaterThan(s.m, vec3(0.0)));  // the corner least along m
+    return subgroupAll(!(dot(s.m, near) - slack > s.d));  // as the plane-by-plane test, NaN included
 }
 
 // A node, read by the subgroup together: lanes 0-3 fetch its four texels in one fetch and every
