@@ -293,7 +293,7 @@ void bundle_main() {
     // 0.65x the per-ray pass at step 5 and 1.30x against 1.02x at step 10, 640x480 spp 3.)
     bool listed = false, walk_truncated = false;
     uint walk = 0u, shaft_tests = 0u;  // counting: the record of the walk this lane leads
-    if (subgroupAny(casting != 0u)) {
+    if (bundle_any(casting != 0u)) {
         listed = bundle_collect(make_shaft(lo, hi));
         walk_truncated = g_truncated;
         if (COUNT_TESTS && casting != 0u && subgroupElect()) {
@@ -317,7 +317,7 @@ void bundle_main() {
         Aux aux = Aux(0.0, 0.0, 3.0e38);
         Surface q = rows[k];
         // every lane, with rays or not: the bundle's loops are the subgroup's
-        if (subgroupAny(casts)) blocked += cast_rays_bundled(px, q, casts, listed, tests, stopped, aux);
+        if (bundle_any(casts)) blocked += cast_rays_bundled(px, q, casts, listed, tests, stopped, aux);
         if (!inside) continue;
         bool answered = ((behind | lit) & (1u << k)) != 0u;
         write_aux(ip, blocked, q.hit, answered, stopped, aux);

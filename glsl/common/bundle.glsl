@@ -50,6 +50,17 @@ const vec3 KDOP_DIRS[SHAFT_PLANES] = vec3[](vec3(KDOP_C, KDOP_C, KDOP_C), vec3(K
                                             vec3(-KDOP_C, KDOP_C, KDOP_C), vec3(-KDOP_C, KDOP_C, -KDOP_C),
                                             vec3(-KDOP_C, -KDOP_C, KDOP_C), vec3(-KDOP_C, -KDOP_C, -KDOP_C));
 
+// subgroupAny, for the bundle's loops (uniform control flow: every lane active). lavapipe runs a
+// vote as a scalar loop over the lanes through the stack (the step-5 JIT profile: a loop of 8
+// compares and moves at each of the list's votes), a broadcast from a constant lane as a register
+// move; so with its subgroups of 8 the vote is 8 broadcasts. Other subgroup sizes take the vote.
+bool bundle_any(bool x) {
+    if (gl_SubgroupSize != 8u) return subgroupAny(x);
+    uint v = x ? 1u : 0u;
+    return (subgroupBroadcast(v, 0u) | subgroupBroadcast(v, 1u) | subgroupBroadcast(v, 2u) | subgroupBroadcast(v, 3u) |
+            subgroupBroadcast(v, 4u) | subgroupBroadcast(v, 5u) | subgroupBroadcast(v, 6u) | subgroupBroadcast(v, 7u)) != 0u;
+}
+
 // The convex hull of every segment from a casting lane's origin to the light ball, bounded by its
 // box and SHAFT_PLANES half-spaces m . x <= d, one a lane: lane i holds plane i % SHAFT_PLANES (the
 // walk needs 8 lanes, bundle_collect). Spread so, a box's 8 plane tests are one vector operation
@@ -141,7 +152,7 @@ bool box_meets_shaft(vec3 lo, vec3 hi, Shaft s) {
     if (any(greaterThan(lo, s.hi)) || any(lessThan(hi, s.lo))) return false;
     float slack = 2.0 * SHAFT_ULPS * max(max_abs(lo), max_abs(hi));
     vec3 near = mix(hi, lo, greaterThan(s.m, vec3(0.0)));  // the corner least along m
-    return subgroupAll(!(dot(s.m, near) - slack > s.d));  // as the plane-by-plane test, NaN included
+    return !bundle_any(dot(s.m, near) - slack > s.d);  // as the plane-by-plane test, NaN included
 }
 
 // A node, read by the subgroup together: lanes 0-3 fetch its four texels in one fetch and every
@@ -238,7 +249,7 @@ uint bundle_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uin
     live &= ~blocked;
     uint c, hit_c = 0xffffffffu;
     for (c = 0u; c < bundle_count; ++c) {
-        if (subgroupAll(live == 0u)) break;
+        if (!bundle_any(live != 0u)) break;
         vec4 lo, hi;
         bundle_leaf(c, lo, hi);
         uint enter = 0u;
@@ -246,7 +257,7 @@ uint bundle_trace(Ray r[BUNDLE_CHUNK], uint live, bool skip_enclosure, inout uin
             if (((live >> j) & 1u) != 0u && box_entry(r[j].o, inv_d[j], lo.xyz, hi.xyz, 1.0) < BVH_MISS)
                 enter |= 1u << j;
         if (COUNT_TESTS) g_box_tests += bitCount(live);
-        if (!subgroupAny(enter != 0u)) continue;
+        if (!bundle_any(enter != 0u)) continue;
         uint first = floatBitsToUint(lo.w) & ~HVK_BVH_LEAF_BIT, end = first + floatBitsToUint(hi.w);
         uint i;
         for (i = first; i < end; ++i) {
