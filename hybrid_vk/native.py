@@ -299,7 +299,7 @@ class FrameConfig:
     denoise_mu: float = 2.0  # the denoiser's strength (> 0): larger is narrower (less bias, more noise)
     traversal: str = "ray"  # see TRAVERSALS (--accel bvh only)
     bundle_capacity: int = 0  # bundle traversal: candidate leaves before a bundle falls back; 0: the native default
-    bundle_rows: int = 0  # bundle traversal: pixels each invocation shades down its column; 0: the native default
+    bundle_rows: int = 0  # bundle traversal: pixels a lane shades down its column; 0: the default (8; 4 from spp 8)
     bundle_bound: str = "frustum"  # see BUNDLE_BOUNDS
     any_hit_walk: str = "threaded"  # see ANY_HIT_WALKS; measured faster (docs/decisions.md)
     bvh_sah: str = "light"  # see BVH_SAHS; measured faster (docs/decisions.md)

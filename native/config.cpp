@@ -65,8 +65,9 @@ ShadowGroup shadow_group(const hvk_config& c) {
     const uint32_t x = c.shadow_group_x == 0 ? HVK_LOCAL_SIZE : c.shadow_group_x;
     const uint32_t y = c.shadow_group_y == 0 ? HVK_LOCAL_SIZE : c.shadow_group_y;
     const uint32_t rows = c.traversal != HVK_TRAVERSAL_BUNDLE ? 1u
-                          : c.bundle_rows == 0                ? HVK_BUNDLE_ROWS
-                                                              : c.bundle_rows;
+                          : c.bundle_rows != 0                ? c.bundle_rows
+                          : c.spp >= HVK_BUNDLE_MANY_SPP      ? HVK_BUNDLE_ROWS_MANY_SPP
+                                                              : HVK_BUNDLE_ROWS;
     return {x, y, x * (c.sample_lanes ? c.spp : 1u), rows};
 }
 

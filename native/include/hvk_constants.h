@@ -203,6 +203,12 @@
 #define HVK_BUNDLE_MAX_CAPACITY 1024u /* the most hvk_config.bundle_capacity may ask for */
 #define HVK_BUNDLE_ROWS 8u            /* pixels a lane shades down its column: a bundle is subgroup x rows (default) */
 #define HVK_BUNDLE_MAX_ROWS 32u       /* the most hvk_config.bundle_rows may ask for (a bit mask of them) */
+/* With many rays a pixel a bundle of half the rows (8 x 4 pixels) pays: its shaft is tighter and its
+ * walk still serves 8 x 4 x spp rays. Measured at spp 4, 8 and 16, both orders, two views and two
+ * resolutions (results/bundle-rows-spp*.csv): 0.91-0.97x the 8-row pass at steps 5 and 7 from spp 8,
+ * 0.97-1.03x at step 10; at spp 4 1.00x, 0.97x, 1.06x. */
+#define HVK_BUNDLE_MANY_SPP 8u      /* from this spp on ... */
+#define HVK_BUNDLE_ROWS_MANY_SPP 4u /* ... the default rows are these */
 
 /* The frame: at most this many passes, each reported by name (hvk_frame_passes). */
 #define HVK_MAX_PASSES 8

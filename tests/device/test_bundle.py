@@ -16,6 +16,7 @@ import pytest
 import trimesh
 from support import stability_rows
 
+from hybrid_vk.constants import value
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.measure import stability as st
 from hybrid_vk.mesh import place_mesh
@@ -210,6 +211,24 @@ def test_counts_describe_the_bundles(renderer: Renderer) -> None:
     renderer.render(1)
     ray = renderer.count_shadow()
     assert ray.walks == ray.bundle_pixels == ray.shaft_box_tests == ray.candidates == 0 and ray.box_tests > 0
+
+
+@pytest.mark.parametrize("spp", [value("HVK_BUNDLE_MANY_SPP") - 1, value("HVK_BUNDLE_MANY_SPP")])
+def test_default_rows_follow_the_rays_per_pixel(renderer: Renderer, spp: int) -> None:
+    """bundle_rows = 0 is 8 rows below spp 8 and 4 from spp 8 on (hvk_constants.h): the walks
+    counted are those of bundles of that many rows, and the image is the explicit setting's."""
+    if renderer.device.subgroup_size != 8:
+        pytest.skip("a bundle's pixels follow from an 8-lane subgroup here")
+    rows = value("HVK_BUNDLE_ROWS_MANY_SPP") if spp >= value("HVK_BUNDLE_MANY_SPP") else value("HVK_BUNDLE_ROWS")
+    scene = thesis_scene(3)
+    upload(renderer, scene)
+    cfg = dataclasses.replace(frame_config(scene, 64, 48, accel="bvh", spp=spp), traversal="bundle")
+    default = _shadow(renderer, cfg)
+    walks = renderer.count_shadow().walks
+    position, _ = renderer.read_gbuffer()
+    tiles = (position[..., 3] != 0).reshape(48 // rows, rows, 64 // 8, 8).any(axis=(1, 3))
+    assert walks == int(tiles.sum())
+    assert np.array_equal(default, _shadow(renderer, dataclasses.replace(cfg, bundle_rows=rows)))
 
 
 def test_refused_where_it_cannot_run(renderer: Renderer) -> None:
