@@ -58,6 +58,14 @@ def _penumbra(shadow: F32) -> int:
     return int(((shadow > 0) & (shadow < 1)).sum())
 
 
+def _bundles_with_surface(r: Renderer, rows: int) -> int:
+    """The bundles of 8 lanes x `rows` pixels (an 8-lane subgroup, 8 x 8 workgroups) in which the
+    last frame's G-buffer has a surface: one shaft walk each."""
+    position, _ = r.read_gbuffer()
+    h, w = position.shape[:2]
+    return int((position[..., 3] != 0).reshape(h // rows, rows, w // 8, 8).any(axis=(1, 3)).sum())
+
+
 @pytest.mark.parametrize("rows", [1, 8])
 @pytest.mark.parametrize("primary", ["raster", "ray"])
 @pytest.mark.parametrize("step", [1, 2, 3, 4, 5])
@@ -203,10 +211,8 @@ def test_counts_describe_the_bundles(renderer: Renderer) -> None:
     assert c.candidates >= sum(2 ** (k - 1) * n for k, n in enumerate(c.candidate_histogram) if k > 0)
     assert (c.fallback_pixels > 0) == (c.overflowed_walks > 0)
     assert c.shaft_box_tests >= 2 * c.walks and c.box_tests > 0
-    position, _ = renderer.read_gbuffer()
     if renderer.device.subgroup_size == 8:
-        tiles = (position[..., 3] != 0).reshape(48 // rows, rows, 64 // 8, 8).any(axis=(1, 3))
-        assert c.walks == int(tiles.sum())
+        assert c.walks == _bundles_with_surface(renderer, rows)
     renderer.configure(dataclasses.replace(cfg, traversal="ray"))
     renderer.render(1)
     ray = renderer.count_shadow()
@@ -224,10 +230,7 @@ def test_default_rows_follow_the_rays_per_pixel(renderer: Renderer, spp: int) ->
     upload(renderer, scene)
     cfg = dataclasses.replace(frame_config(scene, 64, 48, accel="bvh", spp=spp), traversal="bundle")
     default = _shadow(renderer, cfg)
-    walks = renderer.count_shadow().walks
-    position, _ = renderer.read_gbuffer()
-    tiles = (position[..., 3] != 0).reshape(48 // rows, rows, 64 // 8, 8).any(axis=(1, 3))
-    assert walks == int(tiles.sum())
+    assert renderer.count_shadow().walks == _bundles_with_surface(renderer, rows)
     assert np.array_equal(default, _shadow(renderer, dataclasses.replace(cfg, bundle_rows=rows)))
 
 
