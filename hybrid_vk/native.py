@@ -42,6 +42,8 @@ DENOISE_MODES = enum("HVK_DENOISE_")  # a filter of the shadow factor before the
 TRAVERSALS = enum("HVK_TRAVERSAL_")  # how --accel bvh's shadow rays walk the tree: per ray or per bundle
 BUNDLE_BOUNDS = enum("HVK_BUNDLE_BOUND_")  # the planes of a bundle's shaft
 ANY_HIT_WALKS = enum("HVK_WALK_")  # how --accel bvh's any-hit rays walk the tree: threaded or with a stack
+# the raster pass's object order: the scene's, or nearest first
+DRAW_ORDERS = {name.replace("_", "-"): v for name, v in enum("HVK_DRAW_ORDER_").items()}
 BVH_SAHS = enum("HVK_BVH_SAH_")  # what the BVH builder's SAH weighs a box by: surface area or the light's view
 BUNDLE_HISTOGRAM_BINS = value("HVK_BUNDLE_HISTOGRAM_BINS")
 MAX_PASSES = value("HVK_MAX_PASSES")
@@ -122,6 +124,7 @@ class _Config(ctypes.Structure):
         ("bundle_bound", ctypes.c_uint32),
         ("any_hit_walk", ctypes.c_uint32),
         ("bvh_sah", ctypes.c_uint32),
+        ("draw_order", ctypes.c_uint32),
         ("eye", ctypes.c_float * 3),
         ("target", ctypes.c_float * 3),
         ("up", ctypes.c_float * 3),
@@ -303,6 +306,7 @@ class FrameConfig:
     bundle_bound: str = "frustum"  # see BUNDLE_BOUNDS
     any_hit_walk: str = "threaded"  # see ANY_HIT_WALKS; measured faster (docs/decisions.md)
     bvh_sah: str = "light"  # see BVH_SAHS; measured faster (docs/decisions.md)
+    draw_order: str = "near-first"  # see DRAW_ORDERS; measured faster (docs/decisions.md)
     ambient: float = 0.15
     diffuse: float = 0.75
     specular: float = 0.25
@@ -624,7 +628,7 @@ _ENUM_FIELDS: tuple[tuple[str, dict[str, int]], ...] = (
     ("accel", ACCEL_MODES), ("primary", PRIMARY_MODES), ("bvh_node_fetch", NODE_FETCH), ("sampler", SAMPLERS),
     ("intersect", INTERSECTS), ("origin", ORIGINS), ("triangle_fetch", NODE_FETCH), ("as_order", AS_ORDERS),
     ("shadows", SHADOWS), ("denoise", DENOISE_MODES), ("traversal", TRAVERSALS), ("bundle_bound", BUNDLE_BOUNDS),
-    ("any_hit_walk", ANY_HIT_WALKS), ("bvh_sah", BVH_SAHS),
+    ("any_hit_walk", ANY_HIT_WALKS), ("bvh_sah", BVH_SAHS), ("draw_order", DRAW_ORDERS),
 )  # fmt: skip
 
 

@@ -33,6 +33,7 @@ constexpr EnumField kEnums[] = {
     {"bundle_bound", &hvk_config::bundle_bound, HVK_BUNDLE_BOUND_COUNT},
     {"any_hit_walk", &hvk_config::any_hit_walk, HVK_WALK_COUNT},
     {"bvh_sah", &hvk_config::bvh_sah, HVK_BVH_SAH_COUNT},
+    {"draw_order", &hvk_config::draw_order, HVK_DRAW_ORDER_COUNT},
 };
 
 // What bundle traversal's shader asks of the device's subgroups (glsl/common/bundle.glsl).

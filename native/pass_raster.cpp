@@ -1,7 +1,9 @@
 // The raster pass: the scene's triangles drawn into the G-buffer (raster.vert, raster.frag).
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <iterator>
+#include <numeric>
 
 #include "check.hpp"
 #include "pass_gbuffer.hpp"
@@ -21,13 +23,53 @@ std::vector<Output> gbuffer_outputs(VkImageUsageFlags extra_usage) {
 }
 
 namespace {
+// The scene's vertex records and corners, object by object in the configured order, each record
+// where its first corner comes (so the draw reads its vertices in order, as the scene's own order
+// does; measured: nearest-first corners over the scene's record order cost more than they save).
+// The enclosure (object 0 when the scene has one) stays first: it is drawn without culling (record()).
+struct DrawGeometry {
+    std::vector<RasterVertex> vertices;
+    std::vector<uint32_t> indices;
+};
+DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg) {
+    const std::vector<Object>& objects = scene.host_objects;
+    std::vector<uint32_t> order(objects.size());
+    std::iota(order.begin(), order.end(), 0u);
+    if (cfg.draw_order == HVK_DRAW_ORDER_NEAR_FIRST) {
+        // Nearest first, so that the depth test rejects hidden fragments before they are shaded.
+        std::vector<double> near(objects.size());
+        for (size_t k = 0; k < objects.size(); ++k) {
+            const Vec4& b = objects[k].sphere;
+            const double dx = double(b.x) - cfg.eye[0], dy = double(b.y) - cfg.eye[1], dz = double(b.z) - cfg.eye[2];
+            near[k] = std::sqrt(dx * dx + dy * dy + dz * dz) - double(b.w);
+        }
+        const auto first = order.begin() + (scene.enclosure_triangles > 0 ? 1 : 0);
+        std::stable_sort(first, order.end(), [&](uint32_t a, uint32_t b) { return near[a] < near[b]; });
+    }
+    constexpr uint32_t kUnplaced = ~0u;
+    std::vector<uint32_t> placed(scene.host_vertices.size(), kUnplaced);
+    DrawGeometry g;
+    g.vertices.reserve(scene.host_vertices.size());
+    g.indices.reserve(scene.host_corner_vertex.size());
+    for (uint32_t k : order) {
+        const UVec4& range = objects[k].range;
+        for (size_t c = 3 * size_t(range.x); c < 3 * (size_t(range.x) + range.y); ++c) {
+            const uint32_t v = scene.host_corner_vertex[c];
+            if (placed[v] == kUnplaced) {
+                placed[v] = static_cast<uint32_t>(g.vertices.size());
+                g.vertices.push_back(scene.host_vertices[v]);
+            }
+            g.indices.push_back(placed[v]);
+        }
+    }
+    return g;
+}
+
 class RasterPass : public Pass {
  public:
     explicit RasterPass(const PassSetup& s)
         : width_(s.cfg.width),
           height_(s.cfg.height),
-          vertices_(s.scene.vertices.buffer),
-          indices_(s.scene.corner_indices.buffer),
           index_count_(s.scene.triangle_count * 3),
           culled_from_(s.skip_backfaces ? s.scene.enclosure_triangles * 3 : index_count_) {
         bindings_ = declared_bindings(spirv(Shader::RasterVert));
@@ -68,6 +110,11 @@ class RasterPass : public Pass {
         VkFramebuffer framebuffer = VK_NULL_HANDLE;
         VK_CHECK(vkCreateFramebuffer(s.ctx.device(), &fb, nullptr, &framebuffer));
         framebuffer_ = UniqueFramebuffer(s.ctx.device(), framebuffer);
+        const DrawGeometry g = draw_geometry(s.scene, s.cfg);
+        vertices_ = make_uploaded_buffer(s.ctx, g.vertices.data(), g.vertices.size() * sizeof(RasterVertex),
+                                         VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
+        indices_ = make_uploaded_buffer(s.ctx, g.indices.data(), g.indices.size() * sizeof(uint32_t),
+                                        VK_BUFFER_USAGE_INDEX_BUFFER_BIT);
         if (culled_from_ > 0) pipeline_ = make_raster_pipeline(s.ctx, pipeline_layout, render_pass_, false);
         if (culled_from_ < index_count_) culling_ = make_raster_pipeline(s.ctx, pipeline_layout, render_pass_, true);
     }
@@ -88,8 +135,9 @@ class RasterPass : public Pass {
         vkCmdSetScissor(cmd, 0, 1, &scissor);
         vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline_layout, 0, 1, &set, 0, nullptr);
         const VkDeviceSize offset = 0;
-        vkCmdBindVertexBuffers(cmd, 0, 1, &vertices_, &offset);
-        vkCmdBindIndexBuffer(cmd, indices_, 0, VK_INDEX_TYPE_UINT32);
+        const VkBuffer vertices = vertices_.buffer;
+        vkCmdBindVertexBuffers(cmd, 0, 1, &vertices, &offset);
+        vkCmdBindIndexBuffer(cmd, indices_.buffer, 0, VK_INDEX_TYPE_UINT32);
         // The enclosure (seen from inside) and any mesh the back-face skip cannot prove drawn
         // whole; then the proven closed meshes with their back faces culled.
         if (culled_from_ > 0) {
@@ -105,8 +153,7 @@ class RasterPass : public Pass {
 
  private:
     uint32_t width_, height_;
-    VkBuffer vertices_;
-    VkBuffer indices_;
+    Buffer vertices_, indices_;  // the scene's records and corners in the configured draw order (draw_geometry)
     uint32_t index_count_;
     uint32_t culled_from_;  // the first index drawn with back faces culled (index_count_: none)
     std::vector<uint32_t> bindings_;

@@ -141,8 +141,6 @@ std::unique_ptr<SceneBuffers> upload_scene(const Context& ctx, HostScene&& host)
     auto scene = std::make_unique<SceneBuffers>();
     scene->vertices = make_uploaded_buffer(ctx, vertices.data(), vertices.size() * sizeof(RasterVertex),
                                            VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
-    scene->corner_indices = make_uploaded_buffer(
-        ctx, host.corner_vertex.data(), host.corner_vertex.size() * sizeof(uint32_t), VK_BUFFER_USAGE_INDEX_BUFFER_BIT);
     scene->triangles =
         make_uploaded_buffer(ctx, host.triangles.data(), triangle_bytes,
                              VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
@@ -160,6 +158,7 @@ std::unique_ptr<SceneBuffers> upload_scene(const Context& ctx, HostScene&& host)
     scene->meshes = mesh_closure(host.triangles, host.enclosure_triangles);
     scene->host_triangles = std::move(host.triangles);
     scene->host_objects = std::move(host.objects);
+    scene->host_vertices = std::move(host.vertices);
     scene->host_corner_vertex = std::move(host.corner_vertex);
     return scene;
 }

@@ -16,9 +16,9 @@
 namespace hvk {
 
 struct SceneBuffers {
-    Buffer vertices;                           // distinct RasterVertex records: raster pass input
-    Buffer corner_indices;                     // per triangle corner, its record (the raster pass's index buffer)
-    std::vector<uint32_t> host_corner_vertex;  // the same, kept for the shadow map's per-face draws
+    Buffer vertices;                           // distinct RasterVertex records: the shadow map's draws
+    std::vector<RasterVertex> host_vertices;   // the same, kept for the raster pass's draw order
+    std::vector<uint32_t> host_corner_vertex;  // per triangle corner, its record
     Buffer triangles;                          // ShadowTriangle per triangle: positions for every ray test
     UniqueBufferView triangle_texels;          // the same as RGBA32F texels (HVK_FETCH_TEXEL)
     bool triangle_texels_whole = false;

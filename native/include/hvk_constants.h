@@ -94,6 +94,14 @@
 #define HVK_BVH_SAH_LIGHT 1u   /* its solid angle seen from the light: rays that run to the light */
 #define HVK_BVH_SAH_COUNT 2u
 
+/* hvk_config.draw_order: the order the raster pass draws the objects after the enclosure in. The
+ * depth test keeps the nearest fragment whatever the order, so it decides only how many hidden
+ * fragments are shaded before a nearer one covers them (none drawn after it: lavapipe tests depth
+ * before it shades). */
+#define HVK_DRAW_ORDER_SCENE 0u      /* as the scene lists them */
+#define HVK_DRAW_ORDER_NEAR_FIRST 1u /* by the nearest point of their bounding spheres to the eye */
+#define HVK_DRAW_ORDER_COUNT 2u
+
 /* hvk_config.skips: work skips, each leaving the frame unchanged where its condition holds (the
  * first three the shadow factor, backfaces the G-buffer). */
 #define HVK_SKIP_ENCLOSURE 1u /* shadow rays ignore the scene's convex enclosure (the room) */
