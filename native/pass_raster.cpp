@@ -23,15 +23,32 @@ std::vector<Output> gbuffer_outputs(VkImageUsageFlags extra_usage) {
 }
 
 namespace {
+// Is the eye behind the triangle's plane by more than the margin (the angle it sees the plane at,
+// in radians)? Then the device, whose facing comes from the projected corners, finds it a back
+// face too, but for a sliver whose projected area rounds to the other sign: a back face of a
+// closed mesh, behind a front face of it, so at most a depth-buffer tie (backfaces.hpp).
+constexpr double kBackFacingMargin = 1e-4;
+bool clearly_back_facing(const Vec4& a, const Vec4& b, const Vec4& c, const float* eye) {
+    const double e[3] = {double(b.x) - a.x, double(b.y) - a.y, double(b.z) - a.z};
+    const double f[3] = {double(c.x) - a.x, double(c.y) - a.y, double(c.z) - a.z};
+    const double n[3] = {e[1] * f[2] - e[2] * f[1], e[2] * f[0] - e[0] * f[2], e[0] * f[1] - e[1] * f[0]};
+    const double v[3] = {double(eye[0]) - a.x, double(eye[1]) - a.y, double(eye[2]) - a.z};
+    const double nn = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    const double vv = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    return n[0] * v[0] + n[1] * v[1] + n[2] * v[2] < -kBackFacingMargin * nn * vv;
+}
+
 // The scene's vertex records and corners, object by object in the configured order, each record
 // where its first corner comes (so the draw reads its vertices in order, as the scene's own order
 // does; measured: nearest-first corners over the scene's record order cost more than they save).
-// The enclosure (object 0 when the scene has one) stays first: it is drawn without culling (record()).
+// The enclosure (object 0 when the scene has one) stays first: it is drawn without culling
+// (record()). With the back-face skip the meshes' clear back faces are left out here: the device
+// would cull them, after shading their corners and assembling them on the one thread that bins.
 struct DrawGeometry {
     std::vector<RasterVertex> vertices;
     std::vector<uint32_t> indices;
 };
-DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg) {
+DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg, bool skip_backfaces) {
     const std::vector<Object>& objects = scene.host_objects;
     std::vector<uint32_t> order(objects.size());
     std::iota(order.begin(), order.end(), 0u);
@@ -51,15 +68,23 @@ DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg) {
     DrawGeometry g;
     g.vertices.reserve(scene.host_vertices.size());
     g.indices.reserve(scene.host_corner_vertex.size());
+    const std::vector<uint32_t>& corners = scene.host_corner_vertex;
     for (uint32_t k : order) {
         const UVec4& range = objects[k].range;
-        for (size_t c = 3 * size_t(range.x); c < 3 * (size_t(range.x) + range.y); ++c) {
-            const uint32_t v = scene.host_corner_vertex[c];
-            if (placed[v] == kUnplaced) {
-                placed[v] = static_cast<uint32_t>(g.vertices.size());
-                g.vertices.push_back(scene.host_vertices[v]);
+        const bool culled = skip_backfaces && (k > 0 || scene.enclosure_triangles == 0);
+        for (size_t t = range.x; t < size_t(range.x) + range.y; ++t) {
+            if (culled && clearly_back_facing(scene.host_vertices[corners[3 * t]].position,
+                                              scene.host_vertices[corners[3 * t + 1]].position,
+                                              scene.host_vertices[corners[3 * t + 2]].position, cfg.eye))
+                continue;
+            for (size_t c = 3 * t; c < 3 * t + 3; ++c) {
+                const uint32_t v = corners[c];
+                if (placed[v] == kUnplaced) {
+                    placed[v] = static_cast<uint32_t>(g.vertices.size());
+                    g.vertices.push_back(scene.host_vertices[v]);
+                }
+                g.indices.push_back(placed[v]);
             }
-            g.indices.push_back(placed[v]);
         }
     }
     return g;
@@ -68,10 +93,7 @@ DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg) {
 class RasterPass : public Pass {
  public:
     explicit RasterPass(const PassSetup& s)
-        : width_(s.cfg.width),
-          height_(s.cfg.height),
-          index_count_(s.scene.triangle_count * 3),
-          culled_from_(s.skip_backfaces ? s.scene.enclosure_triangles * 3 : index_count_) {
+        : width_(s.cfg.width), height_(s.cfg.height), skip_backfaces_(s.skip_backfaces) {
         bindings_ = declared_bindings(spirv(Shader::RasterVert));
         for (uint32_t b : declared_bindings(spirv(Shader::RasterFrag)))
             if (std::find(bindings_.begin(), bindings_.end(), b) == bindings_.end()) bindings_.push_back(b);
@@ -110,7 +132,9 @@ class RasterPass : public Pass {
         VkFramebuffer framebuffer = VK_NULL_HANDLE;
         VK_CHECK(vkCreateFramebuffer(s.ctx.device(), &fb, nullptr, &framebuffer));
         framebuffer_ = UniqueFramebuffer(s.ctx.device(), framebuffer);
-        const DrawGeometry g = draw_geometry(s.scene, s.cfg);
+        const DrawGeometry g = draw_geometry(s.scene, s.cfg, skip_backfaces_);
+        index_count_ = static_cast<uint32_t>(g.indices.size());
+        culled_from_ = skip_backfaces_ ? s.scene.enclosure_triangles * 3 : index_count_;
         vertices_ = make_uploaded_buffer(s.ctx, g.vertices.data(), g.vertices.size() * sizeof(RasterVertex),
                                          VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
         indices_ = make_uploaded_buffer(s.ctx, g.indices.data(), g.indices.size() * sizeof(uint32_t),
@@ -154,8 +178,9 @@ class RasterPass : public Pass {
  private:
     uint32_t width_, height_;
     Buffer vertices_, indices_;  // the scene's records and corners in the configured draw order (draw_geometry)
-    uint32_t index_count_;
-    uint32_t culled_from_;  // the first index drawn with back faces culled (index_count_: none)
+    bool skip_backfaces_;
+    uint32_t index_count_ = 0;
+    uint32_t culled_from_ = 0;  // the first index drawn with back faces culled (index_count_: none)
     std::vector<uint32_t> bindings_;
     UniqueRenderPass render_pass_;
     UniqueFramebuffer framebuffer_;

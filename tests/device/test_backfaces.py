@@ -84,6 +84,24 @@ def test_skip_applies_only_to_closed_outward_meshes(
         assert np.array_equal(g["drawn"][k], g["culled"][k]), label
 
 
+@pytest.mark.parametrize("lift", [0.0, 1e-7, -1e-7, 1e-5, -1e-5, 1e-3, -1e-3])
+def test_skip_exact_where_a_face_is_seen_edge_on(renderer: Renderer, lift: float) -> None:
+    # The eye in (or just off) the plane of the cube's top face, where the host's facing test
+    # (pass_raster.cpp clearly_back_facing) and the device's are closest to disagreeing.
+    scene = _cube_scene()
+    box = scene.vertices[np.unique(scene.faces[scene.enclosure_triangles :])].astype(np.float64)  # the cube's corners
+    top, centre = box[:, 1].max(), box.mean(axis=0)
+    size = float(np.ptp(box[:, 0]))
+    eye = (float(centre[0] + 2.0 * size), float(top + lift * size), float(centre[2] + 2.5 * size))
+    upload(renderer, scene)
+    cfg = dataclasses.replace(frame_config(scene, 64, 48, accel="bvh"), eye=eye, target=tuple(float(c) for c in centre))
+    g = _gbuffers(renderer, cfg)
+    assert g["culled"][4] == 1
+    assert np.any(g["drawn"][0][..., 3] > 0)
+    for k in range(4):  # one convex cube: no depth ties, so identical
+        assert np.array_equal(g["drawn"][k], g["culled"][k]), k
+
+
 def test_skip_refused_when_the_near_plane_cuts_a_mesh_or_rays_draw_primaries(renderer: Renderer) -> None:
     scene = thesis_scene(2)
     upload(renderer, scene)
