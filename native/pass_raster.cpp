@@ -1,14 +1,13 @@
 // The raster pass: the scene's triangles drawn into the G-buffer (raster.vert, raster.frag).
 #include <algorithm>
 #include <array>
-#include <cmath>
 #include <iterator>
-#include <numeric>
 
 #include "check.hpp"
 #include "pass_gbuffer.hpp"
 #include "passes.hpp"
 #include "pipelines.hpp"
+#include "raster_geometry.hpp"
 #include "scene.hpp"
 #include "shaders.hpp"
 
@@ -23,73 +22,6 @@ std::vector<Output> gbuffer_outputs(VkImageUsageFlags extra_usage) {
 }
 
 namespace {
-// Is the eye behind the triangle's plane by more than the margin (the angle it sees the plane at,
-// in radians)? Then the device, whose facing comes from the projected corners, finds it a back
-// face too, but for a sliver whose projected area rounds to the other sign: a back face of a
-// closed mesh, behind a front face of it, so at most a depth-buffer tie (backfaces.hpp).
-constexpr double kBackFacingMargin = 1e-4;
-bool clearly_back_facing(const Vec4& a, const Vec4& b, const Vec4& c, const float* eye) {
-    const double e[3] = {double(b.x) - a.x, double(b.y) - a.y, double(b.z) - a.z};
-    const double f[3] = {double(c.x) - a.x, double(c.y) - a.y, double(c.z) - a.z};
-    const double n[3] = {e[1] * f[2] - e[2] * f[1], e[2] * f[0] - e[0] * f[2], e[0] * f[1] - e[1] * f[0]};
-    const double v[3] = {double(eye[0]) - a.x, double(eye[1]) - a.y, double(eye[2]) - a.z};
-    const double nn = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-    const double vv = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    return n[0] * v[0] + n[1] * v[1] + n[2] * v[2] < -kBackFacingMargin * nn * vv;
-}
-
-// The scene's vertex records and corners, object by object in the configured order, each record
-// where its first corner comes (so the draw reads its vertices in order, as the scene's own order
-// does; measured: nearest-first corners over the scene's record order cost more than they save).
-// The enclosure (object 0 when the scene has one) stays first: it is drawn without culling
-// (record()). With the back-face skip the meshes' clear back faces are left out here: the device
-// would cull them, after shading their corners and assembling them on the one thread that bins.
-struct DrawGeometry {
-    std::vector<RasterVertex> vertices;
-    std::vector<uint32_t> indices;
-};
-DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg, bool skip_backfaces) {
-    const std::vector<Object>& objects = scene.host_objects;
-    std::vector<uint32_t> order(objects.size());
-    std::iota(order.begin(), order.end(), 0u);
-    if (cfg.draw_order == HVK_DRAW_ORDER_NEAR_FIRST) {
-        // Nearest first, so that the depth test rejects hidden fragments before they are shaded.
-        std::vector<double> near(objects.size());
-        for (size_t k = 0; k < objects.size(); ++k) {
-            const Vec4& b = objects[k].sphere;
-            const double dx = double(b.x) - cfg.eye[0], dy = double(b.y) - cfg.eye[1], dz = double(b.z) - cfg.eye[2];
-            near[k] = std::sqrt(dx * dx + dy * dy + dz * dz) - double(b.w);
-        }
-        const auto first = order.begin() + (scene.enclosure_triangles > 0 ? 1 : 0);
-        std::stable_sort(first, order.end(), [&](uint32_t a, uint32_t b) { return near[a] < near[b]; });
-    }
-    constexpr uint32_t kUnplaced = ~0u;
-    std::vector<uint32_t> placed(scene.host_vertices.size(), kUnplaced);
-    DrawGeometry g;
-    g.vertices.reserve(scene.host_vertices.size());
-    g.indices.reserve(scene.host_corner_vertex.size());
-    const std::vector<uint32_t>& corners = scene.host_corner_vertex;
-    for (uint32_t k : order) {
-        const UVec4& range = objects[k].range;
-        const bool culled = skip_backfaces && (k > 0 || scene.enclosure_triangles == 0);
-        for (size_t t = range.x; t < size_t(range.x) + range.y; ++t) {
-            if (culled && clearly_back_facing(scene.host_vertices[corners[3 * t]].position,
-                                              scene.host_vertices[corners[3 * t + 1]].position,
-                                              scene.host_vertices[corners[3 * t + 2]].position, cfg.eye))
-                continue;
-            for (size_t c = 3 * t; c < 3 * t + 3; ++c) {
-                const uint32_t v = corners[c];
-                if (placed[v] == kUnplaced) {
-                    placed[v] = static_cast<uint32_t>(g.vertices.size());
-                    g.vertices.push_back(scene.host_vertices[v]);
-                }
-                g.indices.push_back(placed[v]);
-            }
-        }
-    }
-    return g;
-}
-
 class RasterPass : public Pass {
  public:
     explicit RasterPass(const PassSetup& s)
@@ -132,13 +64,11 @@ class RasterPass : public Pass {
         VkFramebuffer framebuffer = VK_NULL_HANDLE;
         VK_CHECK(vkCreateFramebuffer(s.ctx.device(), &fb, nullptr, &framebuffer));
         framebuffer_ = UniqueFramebuffer(s.ctx.device(), framebuffer);
-        const DrawGeometry g = draw_geometry(s.scene, s.cfg, skip_backfaces_);
-        index_count_ = static_cast<uint32_t>(g.indices.size());
+        const RasterGeometry& g = s.scene.raster;  // made for this configuration (Renderer::configure)
+        vertices_ = g.vertices.buffer;
+        indices_ = g.indices.buffer;
+        index_count_ = g.index_count;
         culled_from_ = skip_backfaces_ ? s.scene.enclosure_triangles * 3 : index_count_;
-        vertices_ = make_uploaded_buffer(s.ctx, g.vertices.data(), g.vertices.size() * sizeof(RasterVertex),
-                                         VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
-        indices_ = make_uploaded_buffer(s.ctx, g.indices.data(), g.indices.size() * sizeof(uint32_t),
-                                        VK_BUFFER_USAGE_INDEX_BUFFER_BIT);
         if (culled_from_ > 0) pipeline_ = make_raster_pipeline(s.ctx, pipeline_layout, render_pass_, false);
         if (culled_from_ < index_count_) culling_ = make_raster_pipeline(s.ctx, pipeline_layout, render_pass_, true);
     }
@@ -159,9 +89,8 @@ class RasterPass : public Pass {
         vkCmdSetScissor(cmd, 0, 1, &scissor);
         vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline_layout, 0, 1, &set, 0, nullptr);
         const VkDeviceSize offset = 0;
-        const VkBuffer vertices = vertices_.buffer;
-        vkCmdBindVertexBuffers(cmd, 0, 1, &vertices, &offset);
-        vkCmdBindIndexBuffer(cmd, indices_.buffer, 0, VK_INDEX_TYPE_UINT32);
+        vkCmdBindVertexBuffers(cmd, 0, 1, &vertices_, &offset);
+        vkCmdBindIndexBuffer(cmd, indices_, 0, VK_INDEX_TYPE_UINT32);
         // The enclosure (seen from inside) and any mesh the back-face skip cannot prove drawn
         // whole; then the proven closed meshes with their back faces culled.
         if (culled_from_ > 0) {
@@ -177,7 +106,7 @@ class RasterPass : public Pass {
 
  private:
     uint32_t width_, height_;
-    Buffer vertices_, indices_;  // the scene's records and corners in the configured draw order (draw_geometry)
+    VkBuffer vertices_ = VK_NULL_HANDLE, indices_ = VK_NULL_HANDLE;  // the scene's RasterGeometry
     bool skip_backfaces_;
     uint32_t index_count_ = 0;
     uint32_t culled_from_ = 0;  // the first index drawn with back faces culled (index_count_: none)

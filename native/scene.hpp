@@ -12,6 +12,7 @@
 #include "bvh.hpp"
 #include "context.hpp"
 #include "layouts.hpp"
+#include "raster_geometry.hpp"
 
 namespace hvk {
 
@@ -56,6 +57,7 @@ struct SceneBuffers {
         std::array<float, 3> threaded_light{};  // the light `nodes` are threaded for (bvh_thread.hpp)
         bool threaded = false;
     };
+    RasterGeometry raster;                          // raster_geometry.hpp ensure_raster_geometry
     std::unique_ptr<BvhBuffers> bvh;                // bvh_cache.hpp ensure_bvh
     std::unique_ptr<RayQueryStructures> ray_query;  // accel_structure.hpp ensure_ray_query
 };

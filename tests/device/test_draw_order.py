@@ -57,3 +57,21 @@ def test_unknown_draw_order_refused(renderer: Renderer) -> None:
     upload(renderer, scene)
     with pytest.raises(NativeError, match="draw_order"):
         renderer.configure(dataclasses.replace(frame_config(scene, 32, 24, accel="bvh"), draw_order="far-first"))
+
+
+def test_geometry_made_again_for_another_eye(renderer: Renderer) -> None:
+    # The draw geometry is kept in the scene for the next configuration with the same eye, order
+    # and skip (native/raster_geometry.hpp): a move of the eye must make it again, and a move back
+    # give the first frame's G-buffer again.
+    scene = thesis_scene(4)
+    upload(renderer, scene)
+    first = frame_config(scene, 160, 120, accel="bvh")
+    moved = dataclasses.replace(first, eye=(-3.5, 1.2, 1.5))
+    a = _outputs(renderer, first)
+    b = _outputs(renderer, moved)
+    again = _outputs(renderer, first)
+    assert not np.array_equal(a[0], b[0])
+    for k, (x, y) in enumerate(zip(a, again, strict=True)):
+        assert np.array_equal(x, y), f"output {k} differs"
+    upload(renderer, scene)  # a new scene: made again from it
+    assert np.array_equal(_outputs(renderer, moved)[0], b[0])

@@ -1,0 +1,99 @@
+#include "raster_geometry.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <vector>
+
+#include "scene.hpp"
+
+namespace hvk {
+
+namespace {
+// Is the eye behind the triangle's plane by more than the margin (the angle it sees the plane at,
+// in radians)? Then the device, whose facing comes from the projected corners, finds it a back
+// face too, but for a sliver whose projected area rounds to the other sign: a back face of a
+// closed mesh, behind a front face of it, so at most a depth-buffer tie (backfaces.hpp).
+constexpr double kBackFacingMargin = 1e-4;
+bool clearly_back_facing(const Vec4& a, const Vec4& b, const Vec4& c, const float* eye) {
+    const double e[3] = {double(b.x) - a.x, double(b.y) - a.y, double(b.z) - a.z};
+    const double f[3] = {double(c.x) - a.x, double(c.y) - a.y, double(c.z) - a.z};
+    const double n[3] = {e[1] * f[2] - e[2] * f[1], e[2] * f[0] - e[0] * f[2], e[0] * f[1] - e[1] * f[0]};
+    const double v[3] = {double(eye[0]) - a.x, double(eye[1]) - a.y, double(eye[2]) - a.z};
+    const double nn = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    const double vv = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    return n[0] * v[0] + n[1] * v[1] + n[2] * v[2] < -kBackFacingMargin * nn * vv;
+}
+
+// The scene's vertex records and corners, object by object in the configured order, each record
+// where its first corner comes (so the draw reads its vertices in order, as the scene's own order
+// does; measured: nearest-first corners over the scene's record order cost more than they save).
+// The enclosure (object 0 when the scene has one) stays first: the raster pass draws it without
+// culling. With the back-face skip the meshes' clear back faces are left out here: the device
+// would cull them, after shading their corners and assembling them on the one thread that bins.
+struct DrawGeometry {
+    std::vector<RasterVertex> vertices;
+    std::vector<uint32_t> indices;
+};
+DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg, bool skip_backfaces) {
+    const std::vector<Object>& objects = scene.host_objects;
+    std::vector<uint32_t> order(objects.size());
+    std::iota(order.begin(), order.end(), 0u);
+    if (cfg.draw_order == HVK_DRAW_ORDER_NEAR_FIRST) {
+        // Nearest first, so that the depth test rejects hidden fragments before they are shaded.
+        std::vector<double> near(objects.size());
+        for (size_t k = 0; k < objects.size(); ++k) {
+            const Vec4& b = objects[k].sphere;
+            const double dx = double(b.x) - cfg.eye[0], dy = double(b.y) - cfg.eye[1], dz = double(b.z) - cfg.eye[2];
+            near[k] = std::sqrt(dx * dx + dy * dy + dz * dz) - double(b.w);
+        }
+        const auto first = order.begin() + (scene.enclosure_triangles > 0 ? 1 : 0);
+        std::stable_sort(first, order.end(), [&](uint32_t a, uint32_t b) { return near[a] < near[b]; });
+    }
+    constexpr uint32_t kUnplaced = ~0u;
+    std::vector<uint32_t> placed(scene.host_vertices.size(), kUnplaced);
+    DrawGeometry g;
+    g.vertices.reserve(scene.host_vertices.size());
+    g.indices.reserve(scene.host_corner_vertex.size());
+    const std::vector<uint32_t>& corners = scene.host_corner_vertex;
+    for (uint32_t k : order) {
+        const UVec4& range = objects[k].range;
+        const bool culled = skip_backfaces && (k > 0 || scene.enclosure_triangles == 0);
+        for (size_t t = range.x; t < size_t(range.x) + range.y; ++t) {
+            if (culled && clearly_back_facing(scene.host_vertices[corners[3 * t]].position,
+                                              scene.host_vertices[corners[3 * t + 1]].position,
+                                              scene.host_vertices[corners[3 * t + 2]].position, cfg.eye))
+                continue;
+            for (size_t c = 3 * t; c < 3 * t + 3; ++c) {
+                const uint32_t v = corners[c];
+                if (placed[v] == kUnplaced) {
+                    placed[v] = static_cast<uint32_t>(g.vertices.size());
+                    g.vertices.push_back(scene.host_vertices[v]);
+                }
+                g.indices.push_back(placed[v]);
+            }
+        }
+    }
+    return g;
+}
+
+}  // namespace
+
+void ensure_raster_geometry(const Context& ctx, SceneBuffers& scene, const hvk_config& cfg, bool skip_backfaces) {
+    RasterGeometry& r = scene.raster;
+    const std::array<float, 3> eye{cfg.eye[0], cfg.eye[1], cfg.eye[2]};
+    if (r.made && r.eye == eye && r.order == cfg.draw_order && r.skip_backfaces == skip_backfaces) return;
+    r.made = false;  // until both buffers exist (a failed upload leaves none bound)
+    const DrawGeometry g = draw_geometry(scene, cfg, skip_backfaces);
+    r.vertices = make_uploaded_buffer(ctx, g.vertices.data(), g.vertices.size() * sizeof(RasterVertex),
+                                      VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
+    r.indices = make_uploaded_buffer(ctx, g.indices.data(), g.indices.size() * sizeof(uint32_t),
+                                     VK_BUFFER_USAGE_INDEX_BUFFER_BIT);
+    r.index_count = static_cast<uint32_t>(g.indices.size());
+    r.eye = eye;
+    r.order = cfg.draw_order;
+    r.skip_backfaces = skip_backfaces;
+    r.made = true;
+}
+
+}  // namespace hvk
