@@ -96,8 +96,8 @@
 
 /* hvk_config.draw_order: the order the raster pass draws the objects after the enclosure in. The
  * depth test keeps the nearest fragment whatever the order, so it decides only how many hidden
- * fragments are shaded before a nearer one covers them (none drawn after it: lavapipe tests depth
- * before it shades). */
+ * fragments are shaded: one behind a surface already drawn is rejected before it is shaded
+ * (lavapipe tests depth first), one drawn before the surface that hides it is not. */
 #define HVK_DRAW_ORDER_SCENE 0u      /* as the scene lists them */
 #define HVK_DRAW_ORDER_NEAR_FIRST 1u /* by the nearest point of their bounding spheres to the eye */
 #define HVK_DRAW_ORDER_COUNT 2u
