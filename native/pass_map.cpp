@@ -21,8 +21,7 @@ namespace hvk {
 namespace {
 class MapPass : public Pass {
  public:
-    explicit MapPass(const PassSetup& s)
-        : size_(s.cfg.map_size), vertices_(s.scene.vertices.buffer), faces_(s.map->objects) {
+    explicit MapPass(const PassSetup& s) : size_(s.cfg.map_size), faces_(s.map->objects) {
         bindings_ = declared_bindings(spirv(Shader::MapVert));
         for (uint32_t b : declared_bindings(spirv(Shader::MapFrag)))
             if (std::find(bindings_.begin(), bindings_.end(), b) == bindings_.end()) bindings_.push_back(b);
@@ -88,6 +87,9 @@ class MapPass : public Pass {
             }
         index_buffer_ = make_uploaded_buffer(s.ctx, indices.data(), indices.size() * sizeof(uint32_t),
                                              VK_BUFFER_USAGE_INDEX_BUFFER_BIT);
+        vertices_ = make_uploaded_buffer(s.ctx, s.scene.host_vertices.data(),
+                                         s.scene.host_vertices.size() * sizeof(RasterVertex),
+                                         VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
         pipeline_ = make_map_pipeline(s.ctx, pipeline_layout, render_pass_);
     }
 
@@ -110,7 +112,8 @@ class MapPass : public Pass {
             vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline_);
             vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline_layout, 0, 1, &set, 0, nullptr);
             const VkDeviceSize offset = 0;
-            vkCmdBindVertexBuffers(cmd, 0, 1, &vertices_, &offset);
+            const VkBuffer vertices = vertices_.buffer;
+            vkCmdBindVertexBuffers(cmd, 0, 1, &vertices, &offset);
             vkCmdBindIndexBuffer(cmd, index_buffer_.buffer, 0, VK_INDEX_TYPE_UINT32);
             // The face index reaches map.vert as gl_InstanceIndex (firstInstance), which picks its projection.
             vkCmdDrawIndexed(cmd, count_[k], 1, first_[k], 0, k);
@@ -148,7 +151,7 @@ class MapPass : public Pass {
     }
 
     uint32_t size_;
-    VkBuffer vertices_;
+    Buffer vertices_;                                         // the scene's records (SceneBuffers::host_vertices)
     std::array<std::vector<uint32_t>, HVK_MAP_FACES> faces_;  // objects each face draws
     std::vector<uint32_t> bindings_;
     std::array<uint32_t, HVK_MAP_FACES> first_{}, count_{};

@@ -133,14 +133,11 @@ HostScene prepare_scene(const Context& ctx, const float* positions, const float*
 }
 
 std::unique_ptr<SceneBuffers> upload_scene(const Context& ctx, HostScene&& host) {
-    const std::vector<RasterVertex>& vertices = host.vertices;
     const std::vector<TriShading>& shading = host.shading;
     const std::vector<Object>& objects = host.objects;
     const uint32_t triangle_count = static_cast<uint32_t>(host.triangles.size());
     const VkDeviceSize triangle_bytes = VkDeviceSize(triangle_count) * sizeof(ShadowTriangle);
     auto scene = std::make_unique<SceneBuffers>();
-    scene->vertices = make_uploaded_buffer(ctx, vertices.data(), vertices.size() * sizeof(RasterVertex),
-                                           VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
     scene->triangles =
         make_uploaded_buffer(ctx, host.triangles.data(), triangle_bytes,
                              VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);

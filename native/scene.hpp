@@ -17,11 +17,12 @@
 namespace hvk {
 
 struct SceneBuffers {
-    Buffer vertices;                           // distinct RasterVertex records: the shadow map's draws
-    std::vector<RasterVertex> host_vertices;   // the same, kept for the raster pass's draw order
-    std::vector<uint32_t> host_corner_vertex;  // per triangle corner, its record
-    Buffer triangles;                          // ShadowTriangle per triangle: positions for every ray test
-    UniqueBufferView triangle_texels;          // the same as RGBA32F texels (HVK_FETCH_TEXEL)
+    // Distinct RasterVertex records and, per triangle corner, its record: on the host, since each
+    // drawing pass uploads what it draws in its own order (raster_geometry.hpp, pass_map.cpp).
+    std::vector<RasterVertex> host_vertices;
+    std::vector<uint32_t> host_corner_vertex;
+    Buffer triangles;                  // ShadowTriangle per triangle: positions for every ray test
+    UniqueBufferView triangle_texels;  // the same as RGBA32F texels (HVK_FETCH_TEXEL)
     bool triangle_texels_whole = false;
     Buffer objects;      // Object per object: bounding spheres and triangle ranges
     Buffer tri_shading;  // TriShading per triangle: primary-ray shading at the hit
