@@ -24,8 +24,7 @@ std::vector<Output> gbuffer_outputs(VkImageUsageFlags extra_usage) {
 namespace {
 class RasterPass : public Pass {
  public:
-    explicit RasterPass(const PassSetup& s)
-        : width_(s.cfg.width), height_(s.cfg.height), skip_backfaces_(s.skip_backfaces) {
+    explicit RasterPass(const PassSetup& s) : width_(s.cfg.width), height_(s.cfg.height) {
         bindings_ = declared_bindings(spirv(Shader::RasterVert));
         for (uint32_t b : declared_bindings(spirv(Shader::RasterFrag)))
             if (std::find(bindings_.begin(), bindings_.end(), b) == bindings_.end()) bindings_.push_back(b);
@@ -68,7 +67,7 @@ class RasterPass : public Pass {
         vertices_ = g.vertices.buffer;
         indices_ = g.indices.buffer;
         index_count_ = g.index_count;
-        culled_from_ = skip_backfaces_ ? s.scene.enclosure_triangles * 3 : index_count_;
+        culled_from_ = s.skip_backfaces ? s.scene.enclosure_triangles * 3 : index_count_;
         if (culled_from_ > 0) pipeline_ = make_raster_pipeline(s.ctx, pipeline_layout, render_pass_, false);
         if (culled_from_ < index_count_) culling_ = make_raster_pipeline(s.ctx, pipeline_layout, render_pass_, true);
     }
@@ -107,7 +106,6 @@ class RasterPass : public Pass {
  private:
     uint32_t width_, height_;
     VkBuffer vertices_ = VK_NULL_HANDLE, indices_ = VK_NULL_HANDLE;  // the scene's RasterGeometry
-    bool skip_backfaces_;
     uint32_t index_count_ = 0;
     uint32_t culled_from_ = 0;  // the first index drawn with back faces culled (index_count_: none)
     std::vector<uint32_t> bindings_;

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "scene.hpp"
+#include "vec3d.hpp"
 
 namespace hvk {
 
@@ -16,13 +17,9 @@ namespace {
 // closed mesh, behind a front face of it, so at most a depth-buffer tie (backfaces.hpp).
 constexpr double kBackFacingMargin = 1e-4;
 bool clearly_back_facing(const Vec4& a, const Vec4& b, const Vec4& c, const float* eye) {
-    const double e[3] = {double(b.x) - a.x, double(b.y) - a.y, double(b.z) - a.z};
-    const double f[3] = {double(c.x) - a.x, double(c.y) - a.y, double(c.z) - a.z};
-    const double n[3] = {e[1] * f[2] - e[2] * f[1], e[2] * f[0] - e[0] * f[2], e[0] * f[1] - e[1] * f[0]};
-    const double v[3] = {double(eye[0]) - a.x, double(eye[1]) - a.y, double(eye[2]) - a.z};
-    const double nn = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-    const double vv = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    return n[0] * v[0] + n[1] * v[1] + n[2] * v[2] < -kBackFacingMargin * nn * vv;
+    const Vec3d n = cross(sub(corner(b), corner(a)), sub(corner(c), corner(a)));
+    const Vec3d v = sub({eye[0], eye[1], eye[2]}, corner(a));
+    return dot(n, v) < -kBackFacingMargin * std::sqrt(dot(n, n)) * std::sqrt(dot(v, v));
 }
 
 // The scene's vertex records and corners, object by object in the configured order, each record
@@ -42,10 +39,10 @@ DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg, boo
     if (cfg.draw_order == HVK_DRAW_ORDER_NEAR_FIRST) {
         // Nearest first, so that the depth test rejects hidden fragments before they are shaded.
         std::vector<double> near(objects.size());
+        const Vec3d eye{cfg.eye[0], cfg.eye[1], cfg.eye[2]};
         for (size_t k = 0; k < objects.size(); ++k) {
-            const Vec4& b = objects[k].sphere;
-            const double dx = double(b.x) - cfg.eye[0], dy = double(b.y) - cfg.eye[1], dz = double(b.z) - cfg.eye[2];
-            near[k] = std::sqrt(dx * dx + dy * dy + dz * dz) - double(b.w);
+            const Vec3d d = sub(corner(objects[k].sphere), eye);
+            near[k] = std::sqrt(dot(d, d)) - double(objects[k].sphere.w);
         }
         const auto first = order.begin() + (scene.enclosure_triangles > 0 ? 1 : 0);
         std::stable_sort(first, order.end(), [&](uint32_t a, uint32_t b) { return near[a] < near[b]; });
