@@ -87,9 +87,7 @@ class MapPass : public Pass {
             }
         index_buffer_ = make_uploaded_buffer(s.ctx, indices.data(), indices.size() * sizeof(uint32_t),
                                              VK_BUFFER_USAGE_INDEX_BUFFER_BIT);
-        vertices_ = make_uploaded_buffer(s.ctx, s.scene.host_vertices.data(),
-                                         s.scene.host_vertices.size() * sizeof(RasterVertex),
-                                         VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
+        vertices_ = s.scene.map_vertices.buffer;  // made for this configuration (Renderer::configure)
         pipeline_ = make_map_pipeline(s.ctx, pipeline_layout, render_pass_);
     }
 
@@ -112,8 +110,7 @@ class MapPass : public Pass {
             vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline_);
             vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline_layout, 0, 1, &set, 0, nullptr);
             const VkDeviceSize offset = 0;
-            const VkBuffer vertices = vertices_.buffer;
-            vkCmdBindVertexBuffers(cmd, 0, 1, &vertices, &offset);
+            vkCmdBindVertexBuffers(cmd, 0, 1, &vertices_, &offset);
             vkCmdBindIndexBuffer(cmd, index_buffer_.buffer, 0, VK_INDEX_TYPE_UINT32);
             // The face index reaches map.vert as gl_InstanceIndex (firstInstance), which picks its projection.
             vkCmdDrawIndexed(cmd, count_[k], 1, first_[k], 0, k);
@@ -151,7 +148,7 @@ class MapPass : public Pass {
     }
 
     uint32_t size_;
-    Buffer vertices_;                                         // the scene's records (SceneBuffers::host_vertices)
+    VkBuffer vertices_ = VK_NULL_HANDLE;                      // the scene's records (SceneBuffers::map_vertices)
     std::array<std::vector<uint32_t>, HVK_MAP_FACES> faces_;  // objects each face draws
     std::vector<uint32_t> bindings_;
     std::array<uint32_t, HVK_MAP_FACES> first_{}, count_{};

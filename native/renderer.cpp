@@ -54,6 +54,7 @@ double Renderer::configure(const hvk_config& cfg) {
     }
     if (cfg.accel == HVK_ACCEL_RAYQUERY) ensure_ray_query(ctx_, bvh_cache_, *scene_, cfg.as_order);
     if (cfg.primary == HVK_PRIMARY_RASTER) ensure_raster_geometry(ctx_, *scene_, cfg, p.skip_backfaces);
+    if (cfg.shadows != HVK_SHADOWS_RAYS) ensure_map_vertices(ctx_, *scene_);
     const bool whole = cfg.accel == HVK_ACCEL_BVH ? scene_->bvh->triangle_texels_whole : scene_->triangle_texels_whole;
     if (cfg.triangle_fetch == HVK_FETCH_TEXEL && !whole)
         fail(HVK_ERROR_UNSUPPORTED, "the scene's triangles exceed maxTexelBufferElements " +

@@ -160,4 +160,11 @@ std::unique_ptr<SceneBuffers> upload_scene(const Context& ctx, HostScene&& host)
     return scene;
 }
 
+void ensure_map_vertices(const Context& ctx, SceneBuffers& scene) {
+    if (scene.map_vertices.buffer) return;
+    scene.map_vertices =
+        make_uploaded_buffer(ctx, scene.host_vertices.data(), scene.host_vertices.size() * sizeof(RasterVertex),
+                             VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
+}
+
 }  // namespace hvk

@@ -17,10 +17,11 @@
 namespace hvk {
 
 struct SceneBuffers {
-    // Distinct RasterVertex records and, per triangle corner, its record: on the host, since each
-    // drawing pass uploads what it draws in its own order (raster_geometry.hpp, pass_map.cpp).
+    // Distinct RasterVertex records and, per triangle corner, its record, on the host: the raster
+    // pass draws its own copy in its draw order (raster_geometry.hpp).
     std::vector<RasterVertex> host_vertices;
     std::vector<uint32_t> host_corner_vertex;
+    Buffer map_vertices;               // the records on the device for the shadow map's draws (ensure_map_vertices)
     Buffer triangles;                  // ShadowTriangle per triangle: positions for every ray test
     UniqueBufferView triangle_texels;  // the same as RGBA32F texels (HVK_FETCH_TEXEL)
     bool triangle_texels_whole = false;
@@ -84,5 +85,9 @@ HostScene prepare_scene(const Context& ctx, const float* positions, const float*
                         uint32_t triangle_count, const float* spheres, const uint32_t* ranges, uint32_t object_count,
                         uint32_t enclosure_triangles);
 std::unique_ptr<SceneBuffers> upload_scene(const Context& ctx, HostScene&& host);
+
+// Uploads the scene's vertex records for the shadow map's draws, once per scene (a configuration
+// without a map never needs them).
+void ensure_map_vertices(const Context& ctx, SceneBuffers& scene);
 
 }  // namespace hvk
