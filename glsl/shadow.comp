@@ -220,7 +220,7 @@ float cast_rays_bundled(uvec2 px, Surface q, bool casts, bool bundled, inout uin
                 if (COUNT_TESTS && tries_cache) tests++;
                 bool cached = tries_cache && hit_triangle(r[j], occluder, tmax, t);
                 uint before = g_box_tests;
-                bool blocks = cached || trace_from(bundle_entry, bundle_list, r[j].o, r[j].d, ANY_HIT, true, tmax, hit, tests);
+                bool blocks = cached || trace_from(bundle_entry, bundle_thread_entry, r[j].o, r[j].d, ANY_HIT, true, tmax, hit, tests);
                 count_walk(before);
                 if (blocks && !cached) occluder = hit;
                 blocked += blocks ? 1.0 : 0.0;

@@ -125,7 +125,6 @@ class _Config(ctypes.Structure):
         ("any_hit_walk", ctypes.c_uint32),
         ("bvh_sah", ctypes.c_uint32),
         ("draw_order", ctypes.c_uint32),
-        ("bundle_entries", ctypes.c_uint32),
         ("eye", ctypes.c_float * 3),
         ("target", ctypes.c_float * 3),
         ("up", ctypes.c_float * 3),
@@ -304,7 +303,6 @@ class FrameConfig:
     traversal: str = "ray"  # see TRAVERSALS (--accel bvh only)
     bundle_capacity: int = 0  # bundle traversal: candidate leaves before a bundle falls back; 0: the native default
     bundle_rows: int = 0  # bundle traversal: pixels a lane shades down its column; 0: the default (8; 4 from spp 8)
-    bundle_entries: int = 0  # bundle traversal: subtrees an overflowed bundle's rays walk, at most; 0: the native default
     bundle_bound: str = "frustum"  # see BUNDLE_BOUNDS
     any_hit_walk: str = "threaded"  # see ANY_HIT_WALKS; measured faster (docs/decisions.md)
     bvh_sah: str = "light"  # see BVH_SAHS; measured faster (docs/decisions.md)
@@ -655,13 +653,13 @@ def _native_config(cfg: FrameConfig) -> _Config:
     for what, v in (("width", cfg.width), ("height", cfg.height), ("spp", cfg.spp), ("adaptive", cfg.adaptive),
                     ("shadow_group x", group_x), ("shadow_group y", group_y), ("map size", cfg.map_size),
                     ("map taps", cfg.map_taps), ("bundle_capacity", cfg.bundle_capacity),
-                    ("bundle_rows", cfg.bundle_rows), ("bundle_entries", cfg.bundle_entries)):  # fmt: skip
+                    ("bundle_rows", cfg.bundle_rows)):  # fmt: skip
         if not isinstance(v, (int, np.integer)) or not 0 <= v <= 0xFFFFFFFF:
             raise NativeError(HVK_ERROR_INVALID_ARGUMENT, f"{what} {v!r} is not an integer in 0..2^32-1")
     c.width, c.height, c.spp, c.seed, c.adaptive = cfg.width, cfg.height, cfg.spp, cfg.seed & 0xFFFFFFFF, cfg.adaptive
     c.shadow_group_x, c.shadow_group_y = group_x, group_y
     c.map_size, c.map_taps, c.map_bias = cfg.map_size, cfg.map_taps, cfg.map_bias
-    c.bundle_capacity, c.bundle_rows, c.bundle_entries = cfg.bundle_capacity, cfg.bundle_rows, cfg.bundle_entries
+    c.bundle_capacity, c.bundle_rows = cfg.bundle_capacity, cfg.bundle_rows
     c.sample_lanes = 1 if cfg.sample_lanes else 0
     c.eye[:], c.target[:], c.up[:] = cfg.eye, cfg.target, cfg.up
     c.fov_y_deg, c.z_near, c.z_far = cfg.fov_y_deg, cfg.z_near, cfg.z_far

@@ -76,10 +76,6 @@ uint32_t bundle_capacity(const hvk_config& c) {
     return c.bundle_capacity == 0 ? HVK_BUNDLE_CAPACITY : c.bundle_capacity;
 }
 
-uint32_t bundle_entries(const hvk_config& c) {
-    return c.bundle_entries == 0 ? HVK_BUNDLE_ENTRIES : c.bundle_entries;
-}
-
 SahMeasure sah_measure(const hvk_config& c) {
     if (c.bvh_sah != HVK_BVH_SAH_LIGHT) return {};
     return {HVK_BVH_SAH_LIGHT, {c.light_center[0], c.light_center[1], c.light_center[2], c.light_radius}};
@@ -118,8 +114,6 @@ void check_config(const hvk_config& c, const hvk_device_info& info) {
     if (c.bundle_capacity > HVK_BUNDLE_MAX_CAPACITY)
         bad("bundle capacity " + std::to_string(c.bundle_capacity) + " exceeds " +
             std::to_string(HVK_BUNDLE_MAX_CAPACITY));
-    if (c.bundle_entries > HVK_BUNDLE_MAX_ENTRIES)
-        bad("bundle entries " + std::to_string(c.bundle_entries) + " exceed " + std::to_string(HVK_BUNDLE_MAX_ENTRIES));
     const ShadowGroup g = shadow_group(c);
     const uint64_t invocations = uint64_t(g.lanes_x) * g.y;
     // Its walk reads nodes and its list through the subgroup's lanes (bundle.glsl): every lane of

@@ -21,8 +21,6 @@ ShadowGroup shadow_group(const hvk_config& c);
 
 // Bundle traversal's candidate capacity (hvk_config.bundle_capacity; 0 means HVK_BUNDLE_CAPACITY).
 uint32_t bundle_capacity(const hvk_config& c);
-// Bundle traversal's subtrees for an overflowed bundle (hvk_config.bundle_entries; 0 means HVK_BUNDLE_ENTRIES).
-uint32_t bundle_entries(const hvk_config& c);
 
 // What the configuration's BVH is built for (hvk_config.bvh_sah, with its light).
 SahMeasure sah_measure(const hvk_config& c);

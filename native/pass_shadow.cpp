@@ -65,7 +65,6 @@ std::vector<Specialization> ShadowPass::constants(bool count_tests) const {
             {HVK_SPEC_BUNDLE_ROWS, g.rows},
             {HVK_SPEC_BUNDLE_BOUND, cfg_.bundle_bound},
             {HVK_SPEC_ANY_HIT_WALK, cfg_.any_hit_walk},
-            {HVK_SPEC_BUNDLE_ENTRIES, bundle_entries(cfg_)},
             // Only the AAF denoiser needs the nearest blocker (the plain variant has no such constant).
             {HVK_SPEC_NEAREST_BLOCKER, cfg_.denoise == HVK_DENOISE_AAF ? 1u : 0u}};
 }

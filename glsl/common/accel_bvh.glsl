@@ -10,31 +10,22 @@
 
 const bool ACCEL_HAS_BOUNDS = true;
 
-// The enclosure's triangles, tested apart from the tree (its few large faces would only bloat
-// the boxes) when they are not skipped: true when one ends an any-hit ray.
-bool trace_enclosure(Ray r, bool any_hit, bool skip_enclosure, inout float tmax, inout uint hit_tri, inout bool found,
-                     inout uint tests) {
+// trace() (accel.glsl) with the tree walked from node `start`, entry `thread_start` (see trace_bvh).
+bool trace_from(uint start, uint thread_start, vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri,
+                inout uint tests) {
+    bool found = false;
+    hit_tri = NO_TRIANGLE;
+    Ray r = make_ray(o, d);
     uint skipped = skip_enclosure ? frame.counts.y : 0u;
-    return test_range(r, skipped, frame.counts.z - min(skipped, frame.counts.z), any_hit, tmax, hit_tri, found, tests);
+    // The BVH holds everything but the enclosure, whose few large faces would only bloat its
+    // boxes; they are tested here, when they are not skipped.
+    if (test_range(r, skipped, frame.counts.z - min(skipped, frame.counts.z), any_hit, tmax, hit_tri, found, tests))
+        return true;
+    return trace_bvh(r, start, thread_start, any_hit, tmax, hit_tri, tests) || found;
 }
 
 bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri, inout uint tests) {
-    bool found = false;
-    hit_tri = NO_TRIANGLE;
-    Ray r = make_ray(o, d);
-    if (trace_enclosure(r, any_hit, skip_enclosure, tmax, hit_tri, found, tests)) return true;
-    return trace_bvh(r, 0u, frame.counts.w, any_hit, tmax, hit_tri, tests) || found;
-}
-
-// trace() with the tree walked from node `start`, or through the threaded subtrees `entries`
-// (see trace_bvh_list): an overflowed bundle's rays (bundle.glsl).
-bool trace_from(uint start, ThreadList entries, vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax,
-                out uint hit_tri, inout uint tests) {
-    bool found = false;
-    hit_tri = NO_TRIANGLE;
-    Ray r = make_ray(o, d);
-    if (trace_enclosure(r, any_hit, skip_enclosure, tmax, hit_tri, found, tests)) return true;
-    return trace_bvh_list(r, start, entries, any_hit, tmax, hit_tri, tests) || found;
+    return trace_from(0u, frame.counts.w, o, d, any_hit, skip_enclosure, tmax, hit_tri, tests);
 }
 
 bool geometry_misses_cone(LightCone k) {

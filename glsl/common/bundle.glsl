@@ -100,9 +100,6 @@ uint g_shaft_tests = 0u;  // counting variant: the walk's box-shaft tests
 // walk from the entry tests the same leaves.
 uint bundle_entry = 0u;
 uint bundle_thread_entry = 0u;  // the entry's threaded entry (bvh.glsl bvh_thread_walk)
-// The subtrees an overflowed bundle's threaded walks go through (bundle_entries): the entry's,
-// split where the shaft allows.
-ThreadList bundle_list;
 
 // Called by every lane of the subgroup (uniform control flow), at least one of them with rays;
 // [lo, hi] is the box of the lane's casting origins (empty: lo > hi). The normals are a choice:
@@ -172,73 +169,8 @@ BvhNodePair bvh_node_subgroup(uint node) {
     return n;
 }
 
-// True when threaded entry t (texels lo, hi) can hold a leaf the shaft meets: its box meets the
-// shaft, and it is not an empty leaf (the sibling of a root that is a leaf).
-bool entry_meets_shaft(vec4 lo, vec4 hi, Shaft s) {
-    bool empty = (floatBitsToUint(lo.w) & HVK_BVH_LEAF_BIT) != 0u && floatBitsToUint(hi.w) == 0u;
-    return !empty && box_meets_shaft(lo.xyz, hi.xyz, s);
-}
-
-// An overflowed bundle's subtrees (bundle_list): from the entry's, the largest interior one is
-// replaced by those of its two children that meet the shaft, while the list holds at most
-// BUNDLE_ENTRIES. The entry point of Reshetov et al. 2005 widened to a cut through the tree: each
-// ray's walk skips the boxes above it, and tests its subtrees' roots instead. Exact for the same
-// reason as the entry: every leaf whose box a ray enters meets the shaft, and so does each of its
-// ancestors' boxes (they hold it); a child left out meets no shaft, so holds no such leaf. The
-// order is the threaded walk's (children in its order, in place of their parent). Called by
-// every lane of the subgroup (uniform control flow).
-void bundle_entries(Shaft s) {
-    uint t = bundle_thread_entry;
-    bundle_list.start[0] = t;
-    bundle_list.end[0] = bvh_thread_end(t, bvh_texel(t));
-    bundle_list.count = 1u;
-    while (true) {
-        uint split = BUNDLE_ENTRIES, size = 2u;
-        for (uint i = 0u; i < bundle_list.count; ++i) {
-            uint n = bundle_list.end[i] - bundle_list.start[i];
-            if (n > size) {
-                size = n;
-                split = i;
-            }
-        }
-        if (split == BUNDLE_ENTRIES) break;  // every subtree is a leaf
-        uint a = bundle_list.start[split] + 2u;  // the first child; the second follows its subtree
-        vec4 alo = bvh_texel(a), ahi = bvh_texel(a + 1u);
-        uint b = bvh_thread_end(a, alo);
-        vec4 blo = bvh_texel(b), bhi = bvh_texel(b + 1u);
-        bool keep_a = entry_meets_shaft(alo, ahi, s), keep_b = entry_meets_shaft(blo, bhi, s);
-        uint kept = (keep_a ? 1u : 0u) + (keep_b ? 1u : 0u);
-        if (bundle_list.count - 1u + kept > BUNDLE_ENTRIES) break;
-        // the subtrees after `split` move by kept - 1 places
-        if (kept == 0u) {
-            for (uint i = split; i + 1u < bundle_list.count; ++i) {
-                bundle_list.start[i] = bundle_list.start[i + 1u];
-                bundle_list.end[i] = bundle_list.end[i + 1u];
-            }
-        } else if (kept == 2u) {
-            for (uint i = bundle_list.count; i > split + 1u; --i) {
-                bundle_list.start[i] = bundle_list.start[i - 1u];
-                bundle_list.end[i] = bundle_list.end[i - 1u];
-            }
-        }
-        uint at = split;
-        if (keep_a) {
-            bundle_list.start[at] = a;
-            bundle_list.end[at++] = b;
-        }
-        if (keep_b) {
-            bundle_list.start[at] = b;
-            bundle_list.end[at] = bvh_thread_end(b, blo);
-        }
-        bundle_list.count += kept;
-        bundle_list.count -= 1u;
-        if (bundle_list.count == 0u) break;  // no leaf meets the shaft after all
-    }
-}
-
 // One walk of the tree for the shaft, the same in every lane: lists the leaves whose boxes meet
-// it. False when they would overflow BUNDLE_CAPACITY (the rays then walk the tree each, through
-// bundle_entries's subtrees).
+// it. False when they would overflow BUNDLE_CAPACITY (the rays then walk the tree each).
 bool bundle_collect(Shaft s) {
     bundle_count = 0u;
     bundle_entry = 0u;
@@ -263,12 +195,12 @@ bool bundle_collect(Shaft s) {
         } else
             settled = true;
         if (visit_l && leaf_l) {
-            if (bundle_count == BUNDLE_CAPACITY) break;
+            if (bundle_count == BUNDLE_CAPACITY) return false;
             bundle_append(vec4(n.lmin, uintBitsToFloat(n.lref)), vec4(n.lmax, uintBitsToFloat(n.lcount)));
             visit_l = false;
         }
         if (visit_r && leaf_r) {
-            if (bundle_count == BUNDLE_CAPACITY) break;
+            if (bundle_count == BUNDLE_CAPACITY) return false;
             bundle_append(vec4(n.rmin, uintBitsToFloat(n.rref)), vec4(n.rmax, uintBitsToFloat(n.rcount)));
             visit_r = false;
         }
@@ -286,10 +218,6 @@ bool bundle_collect(Shaft s) {
             }
             node = stack[--sp];
         }
-    }
-    if (!exhausted && bundle_count == BUNDLE_CAPACITY) {  // overflowed
-        bundle_entries(s);
-        return false;
     }
     if (COUNT_TESTS && !exhausted) g_truncated = true;  // see ranges.glsl
     return true;

@@ -116,75 +116,29 @@ bool bvh_walk(const uint query, uint start, Ray r, vec3 inv_d, LightCone k, bool
     return false;
 }
 
-// One step of the any-hit walk over the threaded entries (Smits 1998, skip pointers;
-// native/layouts.hpp BvhThreadEntry) at entry texel t: one box, then t moves to the next entry
-// where the box is entered or a leaf, to its skip where it is missed. True when the step's leaf
-// blocks the ray. The slab test and boxes are the pair walk's, so it tests the same leaves.
-bool bvh_thread_step(inout uint t, Ray r, vec3 inv_d, inout float tmax, inout uint hit_tri, inout bool found,
-                     inout uint tests) {
-    vec4 lo = bvh_texel(t), hi = bvh_texel(t + 1u);
-    if (COUNT_TESTS) g_box_tests++;
-    bool enter = box_entry(r.o, inv_d, lo.xyz, hi.xyz, tmax) < BVH_MISS;
-    uint ref = floatBitsToUint(lo.w);
-    bool leaf = (ref & HVK_BVH_LEAF_BIT) != 0u;
-    if (enter && leaf && test_range(r, ref & ~HVK_BVH_LEAF_BIT, floatBitsToUint(hi.w), true, tmax, hit_tri, found, tests))
-        return true;
-    t = enter || leaf ? t + 2u : ref;
-    return false;
-}
-
-// The texel after threaded entry t's subtree (lo: its first texel).
-uint bvh_thread_end(uint t, vec4 lo) {
-    uint ref = floatBitsToUint(lo.w);
-    return (ref & HVK_BVH_LEAF_BIT) != 0u ? t + 2u : ref;
-}
-
-// The any-hit walk, order-free and without a stack, through the threaded entries [start, end):
-// the subtree of the entry at texel `start` (frame.counts.w: the root).
-bool bvh_thread_range(uint start, uint end, Ray r, vec3 inv_d, inout float tmax, inout uint hit_tri, inout bool found,
-                      inout uint tests, out bool exhausted) {
+// The any-hit walk, order-free and without a stack (Smits 1998, skip pointers; native/layouts.hpp
+// BvhThreadEntry): from the threaded entry at texel `start` (frame.counts.w: the root) through its
+// subtree. One box per step, the next entry where it is entered or a leaf, its skip where it is
+// missed. The slab test and boxes are the pair walk's, so it tests the same leaves.
+bool bvh_thread_walk(uint start, Ray r, vec3 inv_d, inout float tmax, inout uint hit_tri, inout bool found,
+                     inout uint tests, out bool exhausted) {
+    uint ref = floatBitsToUint(bvh_texel(start).w);
+    uint end = (ref & HVK_BVH_LEAF_BIT) != 0u ? start + 2u : ref;
     uint t = start;
     exhausted = false;
     while (true) {
-        if (bvh_thread_step(t, r, inv_d, tmax, hit_tri, found, tests)) return true;
+        vec4 lo = bvh_texel(t), hi = bvh_texel(t + 1u);
+        if (COUNT_TESTS) g_box_tests++;
+        bool enter = box_entry(r.o, inv_d, lo.xyz, hi.xyz, tmax) < BVH_MISS;
+        ref = floatBitsToUint(lo.w);
+        bool leaf = (ref & HVK_BVH_LEAF_BIT) != 0u;
+        if (enter && leaf &&
+            test_range(r, ref & ~HVK_BVH_LEAF_BIT, floatBitsToUint(hi.w), true, tmax, hit_tri, found, tests))
+            return true;
+        t = enter || leaf ? t + 2u : ref;
         if (t >= end) {
             exhausted = true;
             break;
-        }
-    }
-    return false;
-}
-
-bool bvh_thread_walk(uint start, Ray r, vec3 inv_d, inout float tmax, inout uint hit_tri, inout bool found,
-                     inout uint tests, out bool exhausted) {
-    return bvh_thread_range(start, bvh_thread_end(start, bvh_texel(start)), r, inv_d, tmax, hit_tri, found, tests,
-                            exhausted);
-}
-
-// Disjoint subtrees of the threaded entries, in walk order: texels [start[i], end[i]), i < count
-// (bundle.glsl bundle_entries).
-struct ThreadList {
-    uint start[BUNDLE_ENTRIES];
-    uint end[BUNDLE_ENTRIES];
-    uint count;
-};
-
-// bvh_thread_walk through each subtree of `list` in turn, in one loop: a lane that finishes a
-// subtree goes on with the next while the others are still walking theirs.
-bool bvh_thread_walk_list(ThreadList list, Ray r, vec3 inv_d, inout float tmax, inout uint hit_tri,
-                          inout bool found, inout uint tests, out bool exhausted) {
-    exhausted = list.count == 0u;  // no leaf meets the caller's shaft: nothing to walk
-    if (exhausted) return false;
-    uint i = 0u, t = list.start[0], end = list.end[0];
-    while (true) {
-        if (bvh_thread_step(t, r, inv_d, tmax, hit_tri, found, tests)) return true;
-        if (t >= end) {
-            if (++i >= list.count) {
-                exhausted = true;
-                break;
-            }
-            t = list.start[i];
-            end = list.end[i];
         }
     }
     return false;
@@ -211,19 +165,6 @@ bool trace_bvh(Ray r, uint start, uint thread_start, bool any_hit, inout float t
     if (any_hit && ANY_HIT_WALK == HVK_WALK_THREADED ? bvh_thread_walk(thread_start, r, inv_d, tmax, hit_tri, found, tests, exhausted)
                 : bvh_walk(BVH_QUERY_RAY, start, r, inv_d, unused, any_hit, tmax, hit_tri, found, tests, exhausted))
         return true;
-    if (COUNT_TESTS && !exhausted) g_truncated = true;  // see ranges.glsl
-    return found;
-}
-
-// trace_bvh, a threaded any-hit walk going through the subtrees of `entries` (below which the
-// caller knows every leaf the ray can enter to lie: bundle.glsl's entries) in place of one.
-bool trace_bvh_list(Ray r, uint start, ThreadList entries, bool any_hit, inout float tmax, inout uint hit_tri,
-                    inout uint tests) {
-    if (entries.count == 1u || !any_hit || ANY_HIT_WALK != HVK_WALK_THREADED)
-        return trace_bvh(r, start, entries.start[0], any_hit, tmax, hit_tri, tests);
-    vec3 inv_d = slab_inverse(r.d);
-    bool found = false, exhausted;
-    if (bvh_thread_walk_list(entries, r, inv_d, tmax, hit_tri, found, tests, exhausted)) return true;
     if (COUNT_TESTS && !exhausted) g_truncated = true;  // see ranges.glsl
     return found;
 }

@@ -25,6 +25,4 @@ layout(constant_id = HVK_SPEC_BUNDLE_CAPACITY) const uint BUNDLE_CAPACITY = HVK_
 layout(constant_id = HVK_SPEC_BUNDLE_ROWS) const uint BUNDLE_ROWS = HVK_BUNDLE_ROWS;
 layout(constant_id = HVK_SPEC_BUNDLE_BOUND) const uint BUNDLE_BOUND = 0u;  // HVK_BUNDLE_BOUND_*, see bundle.glsl
 layout(constant_id = HVK_SPEC_ANY_HIT_WALK) const uint ANY_HIT_WALK = 0u;  // HVK_WALK_*, see bvh.glsl
-// Bundle traversal: subtrees an overflowed bundle's rays walk in place of the whole tree.
-layout(constant_id = HVK_SPEC_BUNDLE_ENTRIES) const uint BUNDLE_ENTRIES = HVK_BUNDLE_ENTRIES;
 #endif

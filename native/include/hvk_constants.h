@@ -175,7 +175,6 @@
 #define HVK_SPEC_BUNDLE_ROWS 21
 #define HVK_SPEC_BUNDLE_BOUND 22
 #define HVK_SPEC_ANY_HIT_WALK 23
-#define HVK_SPEC_BUNDLE_ENTRIES 24
 
 /* The counting shadow pass's word per pixel: the low bits count triangle tests. */
 #define HVK_COUNT_TESTS_MASK 0x1fffffffu
@@ -212,8 +211,6 @@
 #define HVK_BUNDLE_MAX_CAPACITY 1024u /* the most hvk_config.bundle_capacity may ask for */
 #define HVK_BUNDLE_ROWS 8u            /* pixels a lane shades down its column: a bundle is subgroup x rows (default) */
 #define HVK_BUNDLE_MAX_ROWS 32u       /* the most hvk_config.bundle_rows may ask for (a bit mask of them) */
-#define HVK_BUNDLE_ENTRIES 8u         /* subtrees an overflowed bundle's rays walk, at most (default) */
-#define HVK_BUNDLE_MAX_ENTRIES 64u    /* the most hvk_config.bundle_entries may ask for */
 /* With many rays a pixel a bundle of half the rows (8 x 4 pixels) pays: its shaft is tighter and its
  * walk still serves 8 x 4 x spp rays. Measured at spp 4, 8 and 16, both orders, two views and two
  * resolutions (results/bundle-rows-spp*.csv): 0.91-0.97x the 8-row pass at steps 5 and 7 from spp 8,

@@ -75,7 +75,6 @@ typedef struct hvk_config {
     uint32_t any_hit_walk;    /* HVK_WALK_*: how --accel bvh's any-hit rays walk the tree */
     uint32_t bvh_sah;         /* HVK_BVH_SAH_*: what the BVH builder's SAH weighs a box by */
     uint32_t draw_order;      /* HVK_DRAW_ORDER_*: the order the raster pass draws the objects in */
-    uint32_t bundle_entries;  /* bundle traversal: subtrees an overflowed bundle's rays walk, at most; 0: default */
     float eye[3], target[3], up[3];
     float fov_y_deg, z_near, z_far;
     float light_center[3], light_radius;
