@@ -87,7 +87,7 @@ def test_skip_applies_only_to_closed_outward_meshes(
 @pytest.mark.parametrize("lift", [0.0, 1e-7, -1e-7, 1e-5, -1e-5, 1e-3, -1e-3])
 def test_skip_exact_where_a_face_is_seen_edge_on(renderer: Renderer, lift: float) -> None:
     # The eye in (or just off) the plane of the cube's top face, where the host's facing test
-    # (pass_raster.cpp clearly_back_facing) and the device's are closest to disagreeing.
+    # (native/raster_geometry.cpp clearly_back_facing) and the device's are closest to disagreeing.
     scene = _cube_scene()
     box = scene.vertices[np.unique(scene.faces[scene.enclosure_triangles :])].astype(np.float64)  # the cube's corners
     top, centre = box[:, 1].max(), box.mean(axis=0)
