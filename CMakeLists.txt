@@ -83,7 +83,7 @@ add_library(hybridvk SHARED
   native/frame.cpp native/loop_probe.cpp native/pass.cpp native/pass_composite.cpp native/pass_denoise.cpp
   native/pass_primary.cpp
   native/pass_map.cpp native/pass_map_lookup.cpp native/pass_raster.cpp native/pass_shadow.cpp native/pipelines.cpp
-  native/raster_geometry.cpp native/renderer.cpp native/scene.cpp native/shaders.cpp native/shadow_map.cpp ${SPIRV_HEADERS})
+  native/occlusion.cpp native/raster_geometry.cpp native/renderer.cpp native/scene.cpp native/shaders.cpp native/shadow_map.cpp ${SPIRV_HEADERS})
 target_include_directories(hybridvk PRIVATE native native/include ${CMAKE_BINARY_DIR}/spirv)
 target_link_libraries(hybridvk PRIVATE Vulkan::Vulkan Threads::Threads)
 target_compile_options(hybridvk PRIVATE -Wall -Wextra -Wpedantic -Wno-missing-field-initializers)

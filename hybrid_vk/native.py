@@ -161,6 +161,7 @@ class _SceneStats(ctypes.Structure):
         ("map_triangles", ctypes.c_uint32),
         ("map_compare_linear", ctypes.c_uint32),
         ("backface_skip_applied", ctypes.c_uint32),
+        ("occluded_objects", ctypes.c_uint32),
     ]
 
 
@@ -530,6 +531,7 @@ class SceneStats:
     map_triangles: int  # triangles drawn into the shadow map per frame, all faces
     map_compare_linear: int  # PCF taps are 2x2 filtered comparisons
     backface_skip_applied: int  # the raster pass culls back faces (closed meshes seen from outside)
+    occluded_objects: int  # objects the raster pass leaves out as hidden from the eye (the occluded skip)
 
     @property
     def skipped_faces(self) -> str:

@@ -1,5 +1,6 @@
 #include "camera.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "check.hpp"
@@ -11,17 +12,28 @@ namespace hvk {
 
 namespace {
 Vec4 vec4(Vec3d a, double s = 1.0, float w = 0.0f) { return {float(a.x * s), float(a.y * s), float(a.z * s), w}; }
-}  // namespace
 
-FrameParams frame_params(const hvk_config& c, const SceneBuffers& scene, bool skip_enclosure, const MapPlan* map) {
+struct CameraBasis {
+    Vec3d eye, forward, right, up;
+    double tan_half, aspect;
+};
+CameraBasis camera_basis(const hvk_config& c) {
     const Vec3d eye{c.eye[0], c.eye[1], c.eye[2]};
     const Vec3d forward = normalized(sub({c.target[0], c.target[1], c.target[2]}, eye));
     const Vec3d right0 = cross(forward, {c.up[0], c.up[1], c.up[2]});
     if (!(dot(right0, right0) > 0.0)) fail(HVK_ERROR_INVALID_ARGUMENT, "camera up is parallel to the view direction");
     const Vec3d right = normalized(right0);
-    const Vec3d up = cross(right, forward);
-    const double tan_half = std::tan(c.fov_y_deg * M_PI / 360.0);
-    const double aspect = double(c.width) / double(c.height);
+    return {eye,
+            forward,
+            right,
+            cross(right, forward),
+            std::tan(c.fov_y_deg * M_PI / 360.0),
+            double(c.width) / double(c.height)};
+}
+}  // namespace
+
+std::array<float, 16> view_projection(const hvk_config& c) {
+    const auto [eye, forward, right, up, tan_half, aspect] = camera_basis(c);
 
     // View: rows right, up, -forward (right-handed, camera looks down -z).
     const double view[4][4] = {{right.x, right.y, right.z, -dot(right, eye)},
@@ -34,13 +46,21 @@ FrameParams frame_params(const hvk_config& c, const SceneBuffers& scene, bool sk
                                {0, -1.0 / tan_half, 0, 0},
                                {0, 0, f / (n - f), n * f / (n - f)},
                                {0, 0, -1, 0}};
-    FrameParams p{};
+    std::array<float, 16> m{};
     for (int col = 0; col < 4; ++col)
         for (int row = 0; row < 4; ++row) {
             double s = 0;
             for (int k = 0; k < 4; ++k) s += proj[row][k] * view[k][col];
-            p.view_proj[col * 4 + row] = float(s);  // GLSL mat4 is column-major
+            m[col * 4 + row] = float(s);  // GLSL mat4 is column-major
         }
+    return m;
+}
+
+FrameParams frame_params(const hvk_config& c, const SceneBuffers& scene, bool skip_enclosure, const MapPlan* map) {
+    const auto [eye, forward, right, up, tan_half, aspect] = camera_basis(c);
+    FrameParams p{};
+    const std::array<float, 16> m = view_projection(c);
+    std::copy(m.begin(), m.end(), p.view_proj);
     p.eye = vec4(eye);
     p.cam_right = vec4(right, tan_half * aspect);
     p.cam_up = vec4(up, tan_half);

@@ -5,6 +5,8 @@
 #include <numeric>
 #include <vector>
 
+#include "camera.hpp"
+#include "occlusion.hpp"
 #include "scene.hpp"
 #include "vec3d.hpp"
 
@@ -28,11 +30,13 @@ bool clearly_back_facing(const Vec4& a, const Vec4& b, const Vec4& c, const floa
 // The enclosure (object 0 when the scene has one) stays first: the raster pass draws it without
 // culling. With the back-face skip the meshes' clear back faces are left out here: the device
 // would cull them, after shading their corners and assembling them on the one thread that bins.
+// Objects flagged in `hidden` (the occlusion skip) are left out whole.
 struct DrawGeometry {
     std::vector<RasterVertex> vertices;
     std::vector<uint32_t> indices;
 };
-DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg, bool skip_backfaces) {
+DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg, bool skip_backfaces,
+                           const std::vector<uint8_t>& hidden) {
     const std::vector<Object>& objects = scene.host_objects;
     std::vector<uint32_t> order(objects.size());
     std::iota(order.begin(), order.end(), 0u);
@@ -54,6 +58,7 @@ DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg, boo
     g.indices.reserve(scene.host_corner_vertex.size());
     const std::vector<uint32_t>& corners = scene.host_corner_vertex;
     for (uint32_t k : order) {
+        if (hidden[k]) continue;
         const UVec4& range = objects[k].range;
         const bool culled = skip_backfaces && (k > 0 || scene.enclosure_triangles == 0);
         for (size_t t = range.x; t < size_t(range.x) + range.y; ++t) {
@@ -76,12 +81,20 @@ DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg, boo
 
 }  // namespace
 
-void ensure_raster_geometry(const Context& ctx, SceneBuffers& scene, const hvk_config& cfg, bool skip_backfaces) {
+void ensure_raster_geometry(const Context& ctx, SceneBuffers& scene, const hvk_config& cfg, bool skip_backfaces,
+                            bool skip_occluded) {
     RasterGeometry& r = scene.raster;
     const std::array<float, 3> eye{cfg.eye[0], cfg.eye[1], cfg.eye[2]};
-    if (r.made && r.eye == eye && r.order == cfg.draw_order && r.skip_backfaces == skip_backfaces) return;
+    const std::array<float, 16> view_proj = view_projection(cfg);
+    const bool same_view =
+        !skip_occluded || (r.view_proj == view_proj && r.width == cfg.width && r.height == cfg.height);
+    if (r.made && r.eye == eye && r.order == cfg.draw_order && r.skip_backfaces == skip_backfaces &&
+        r.skip_occluded == skip_occluded && same_view)
+        return;
     r.made = false;  // until both buffers exist (a failed upload leaves none bound)
-    const DrawGeometry g = draw_geometry(scene, cfg, skip_backfaces);
+    const std::vector<uint8_t> hidden =
+        skip_occluded ? occluded_objects(scene, cfg, view_proj) : std::vector<uint8_t>(scene.host_objects.size(), 0);
+    const DrawGeometry g = draw_geometry(scene, cfg, skip_backfaces, hidden);
     r.vertices = make_uploaded_buffer(ctx, g.vertices.data(), g.vertices.size() * sizeof(RasterVertex),
                                       VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
     r.indices = make_uploaded_buffer(ctx, g.indices.data(), g.indices.size() * sizeof(uint32_t),
@@ -90,6 +103,11 @@ void ensure_raster_geometry(const Context& ctx, SceneBuffers& scene, const hvk_c
     r.eye = eye;
     r.order = cfg.draw_order;
     r.skip_backfaces = skip_backfaces;
+    r.skip_occluded = skip_occluded;
+    r.view_proj = view_proj;
+    r.width = cfg.width;
+    r.height = cfg.height;
+    r.occluded_objects = static_cast<uint32_t>(std::count(hidden.begin(), hidden.end(), uint8_t{1}));
     r.made = true;
 }
 

@@ -53,7 +53,8 @@ double Renderer::configure(const hvk_config& cfg) {
                                             "; read nodes from a storage buffer instead");
     }
     if (cfg.accel == HVK_ACCEL_RAYQUERY) ensure_ray_query(ctx_, bvh_cache_, *scene_, cfg.as_order);
-    if (cfg.primary == HVK_PRIMARY_RASTER) ensure_raster_geometry(ctx_, *scene_, cfg, p.skip_backfaces);
+    if (cfg.primary == HVK_PRIMARY_RASTER)
+        ensure_raster_geometry(ctx_, *scene_, cfg, p.skip_backfaces, (cfg.skips & HVK_SKIP_OCCLUDED) != 0);
     if (cfg.shadows != HVK_SHADOWS_RAYS) ensure_map_vertices(ctx_, *scene_);
     const bool whole = cfg.accel == HVK_ACCEL_BVH ? scene_->bvh->triangle_texels_whole : scene_->triangle_texels_whole;
     if (cfg.triangle_fetch == HVK_FETCH_TEXEL && !whole)
@@ -67,6 +68,7 @@ double Renderer::configure(const hvk_config& cfg) {
     frame_ = std::move(frame);
     skip_enclosure_ = p.skip_enclosure;
     skip_backfaces_ = p.skip_backfaces;
+    raster_primary_ = cfg.primary == HVK_PRIMARY_RASTER;
     map_ = std::move(p.map);
     return pipeline_ms;
 }
@@ -124,6 +126,8 @@ hvk_scene_stats Renderer::scene_stats() const {
     }
     out.enclosure_skip_applied = frame_ && skip_enclosure_ ? 1u : 0u;
     out.backface_skip_applied = frame_ && skip_backfaces_ ? 1u : 0u;
+    out.occluded_objects =
+        frame_ && raster_primary_ && scene_->raster.skip_occluded ? scene_->raster.occluded_objects : 0u;
     if (frame_ && map_) {
         out.map_faces_skipped = map_->faces_skipped;
         out.map_triangles = map_->triangles;

@@ -23,7 +23,7 @@ CSV_COLUMNS_TEMPLATE = [
     "device", "driver", "width", "height", "step", "scene", "scene_seed", "triangles", "accel", "accel_requested",
     "skips",
     *IDENTITY,
-    "map_faces_skipped", "map_triangles", "status", "truncated_pixels",
+    "map_faces_skipped", "map_triangles", "occluded_objects", "status", "truncated_pixels",
     "frames", "warmup", "passes", "fps", "frame_ms", "frame_ms_p5", "frame_ms_p95", PASS_COLUMNS,
     "gpu_ms", "shadow_rays", "rays_cast", "mrays_per_s", "ray_triangle_tests", "gtests_per_s",
     "pipeline_ms", "first_frame_ms", "upload_ms", "bvh_build_ms", "bvh_nodes", "bvh_depth", "as_build_ms",
@@ -106,7 +106,9 @@ def run_case(
     # enclosure's, tested apart), so the row leaves them blank.
     tests: int | float = counts.triangle_tests if accel != "rayquery" else float("nan")
     stats = renderer.scene_stats()
-    proven = {"enclosure": stats.enclosure_skip_applied, "backfaces": stats.backface_skip_applied}
+    # occluded: the raster pass's own skip, so none with primary rays
+    proven = {"enclosure": stats.enclosure_skip_applied, "backfaces": stats.backface_skip_applied,
+              "occluded": int(cfg.primary == "raster")}  # fmt: skip
     applied = [s for s in cfg.skips if proven.get(s, 1)]
     frame_ms = float(np.median(t.wall_ms))
     shadow_ms = float(np.median(t.shadow_ms))
@@ -116,6 +118,7 @@ def run_case(
         "skips": "+".join(sorted(applied)) or "-",
         "map_faces_skipped": stats.skipped_faces if cfg.shadows != "rays" else "",
         "map_triangles": stats.map_triangles if cfg.shadows != "rays" else "",
+        "occluded_objects": stats.occluded_objects if "occluded" in applied else "",
         # A pixel whose loops the driver cut short has a wrong shadow factor: the row is invalid.
         "status": "ok" if counts.truncated_pixels == 0 else "truncated",
         "truncated_pixels": counts.truncated_pixels,

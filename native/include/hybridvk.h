@@ -104,6 +104,7 @@ typedef struct hvk_scene_stats {
     uint32_t map_triangles;
     uint32_t map_compare_linear;
     uint32_t backface_skip_applied; /* the raster pass culls back faces (HVK_SKIP_BACKFACES, proven exact) */
+    uint32_t occluded_objects;      /* objects the raster pass leaves out as hidden (HVK_SKIP_OCCLUDED) */
 } hvk_scene_stats;
 
 /* A BVH as built for the device, for inspection: nodes (node_count * 16 floats, the layout of
