@@ -120,9 +120,10 @@ bool near_triangle(const WindowTriangle& t, double px, double py) {
 }
 // Does (px, py) lie inside the triangle or within kCoverMargin of it (Euclidean)?
 bool within_margin(const WindowTriangle& t, double px, double py) {
-    bool inside = true;
-    for (int e = 0; e < 3; ++e) inside = inside && t.ex[e] * px + t.ey[e] * py + t.e0[e] >= 0.0;
-    if (inside) return true;
+    double least = 0.0;  // the most negative edge distance: inside where it is 0
+    for (int e = 0; e < 3; ++e) least = std::min(least, t.ex[e] * px + t.ey[e] * py + t.e0[e]);
+    if (least < -kCoverMargin) return false;  // beyond an edge's line by more: farther from the triangle
+    if (least == 0.0) return true;
     for (int e = 0; e < 3; ++e)
         if (segment_distance(px, py, t.cx[e], t.cy[e], t.cx[(e + 1) % 3], t.cy[(e + 1) % 3]) <= kCoverMargin)
             return true;
