@@ -32,7 +32,7 @@ def _assert_orders_agree(r: Renderer, scene: Scene, cfg: FrameConfig) -> None:
 
 
 @pytest.mark.parametrize("step", [1, 3, 5, 7])
-@pytest.mark.parametrize("skips", [("enclosure",), ("enclosure", "backfaces")])
+@pytest.mark.parametrize("skips", [("enclosure",), ("enclosure", "backfaces"), ("enclosure", "backfaces", "occluded")])
 def test_near_first_gbuffer_bit_identical(renderer: Renderer, step: int, skips: tuple[str, ...]) -> None:
     scene = thesis_scene(step)
     _assert_orders_agree(renderer, scene, frame_config(scene, 160, 120, accel="bvh", skips=skips))
