@@ -189,7 +189,7 @@ FLAGS = (
     Flag("denoise_mu", "the denoiser's strength (> 0, default 2): larger is narrower, less bias, more noise",
          positive_float("--denoise-mu"), metavar="MU", sweep=float_list("--denoise-mu"), sweep_default=[2.0],
          sweep_help="strengths each denoiser sweeps (default 2)"),
-    Flag("skips", "work skips: 'auto' (bvh and rayquery: enclosure,backfaces; none and spheres: none, as the "
+    Flag("skips", "work skips: 'auto' (bvh and rayquery: enclosure,backfaces,occluded; none and spheres: none, as the "
          "thesis), 'none', or a list of enclosure,horizon,lit,backfaces,occluded (lit: spheres and bvh only)", skips),
 )  # fmt: skip
 FIELDS = {f.field for f in FLAGS} | {"accel"}  # accel: each verb's own flag (a list, one, or auto)

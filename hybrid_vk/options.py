@@ -15,12 +15,14 @@ from dataclasses import asdict, dataclass
 # docs/decisions.md, "Default skips"), and so does rayquery, whose structure leaves it out as the
 # BVH does (the certainly-lit skip has no bounds to test there). Both cull the back faces of closed
 # meshes in the raster pass (results/backfaces.csv: 0.70x the raster pass at step 10; it changes
-# only pixels where a back face ties the front one within the depth buffer's resolution).
+# only pixels where a back face ties the front one within the depth buffer's resolution) and leave
+# out the objects the host proves hidden (results/occluded-skip-ab.csv: 0.60x the raster pass and
+# 0.89x the frame at step 10; bit-identical).
 DEFAULT_SKIPS: dict[str, tuple[str, ...]] = {
     "none": (),
     "spheres": (),
-    "bvh": ("enclosure", "backfaces"),
-    "rayquery": ("enclosure", "backfaces"),
+    "bvh": ("enclosure", "backfaces", "occluded"),
+    "rayquery": ("enclosure", "backfaces", "occluded"),
 }
 
 

@@ -194,9 +194,12 @@ def test_bench_bvh_records_build_and_skips(tmp_path: Path, cli: Cli) -> None:
     spheres = {r["step"]: r for r in rows if r["accel"] == "spheres"}
     assert len(bvh) == 3
     for r in bvh:
-        assert r["skips"] == "backfaces+enclosure" and float(r["bvh_build_ms"]) >= 0 and int(r["bvh_depth"]) >= 1
+        assert (
+            r["skips"] == "backfaces+enclosure+occluded" and float(r["bvh_build_ms"]) >= 0 and int(r["bvh_depth"]) >= 1
+        )
+        assert int(r["occluded_objects"]) >= 0  # counted where the skip applies
         assert int(r["ray_triangle_tests"]) < int(spheres[r["step"]]["ray_triangle_tests"])
-    assert all(r["skips"] == "-" and r["bvh_build_ms"] == "" for r in spheres.values())
+    assert all(r["skips"] == "-" and r["bvh_build_ms"] == "" and r["occluded_objects"] == "" for r in spheres.values())
 
 
 def test_bench_marks_a_refused_configuration(tmp_path: Path, old_lavapipe: dict[str, str], cli: Cli) -> None:

@@ -128,6 +128,6 @@ def test_bench_rows_name_the_structure(tmp_path: Path, cli: Cli, rq: Renderer) -
     by_mode = {(r["step"], r["accel"]): r for r in rows}
     for step in ("1", "2"):
         row = by_mode[(step, "rayquery")]
-        assert row["status"] == "ok" and row["skips"] == "backfaces+enclosure"
+        assert row["status"] == "ok" and row["skips"] == "backfaces+enclosure+occluded"
         assert float(row["as_build_ms"]) > 0 and row["ray_triangle_tests"] == ""  # the driver's tests: not ours
         assert by_mode[(step, "bvh")]["as_build_ms"] == ""
