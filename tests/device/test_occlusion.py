@@ -69,6 +69,7 @@ def _cubes(centres_halves: list[tuple[tuple[float, float, float], float]]) -> Sc
     )  # fmt: skip
 
 
+@pytest.mark.sanitize  # the host's cull (native/occlusion.cpp) under ASan/UBSan too
 def test_a_cube_behind_a_larger_one_is_left_out(renderer: Renderer) -> None:
     # Seen along -z: the large cube hides the small one behind it, not the one beside it.
     scene = _cubes([((0.0, 1.0, -2.0), 0.5), ((0.0, 1.0, -4.0), 0.1), ((1.2, 1.0, -4.0), 0.1)])
@@ -95,6 +96,7 @@ def test_exact_with_the_eye_among_the_boxes_and_off_with_primary_rays(renderer: 
     assert left_out == 0
 
 
+@pytest.mark.sanitize
 def test_geometry_made_again_for_another_view_from_the_same_eye(renderer: Renderer) -> None:
     # With the skip, what is hidden depends on the whole view and the resolution, not the eye alone
     # (native/raster_geometry.hpp): a turn of the camera or a new resolution makes it again.
