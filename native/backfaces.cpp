@@ -7,6 +7,7 @@
 #include <tuple>
 
 #include "scene.hpp"
+#include "vec3d.hpp"
 
 namespace hvk {
 namespace {
@@ -99,6 +100,14 @@ bool backface_skip_exact(const hvk_config& cfg, const SceneBuffers& scene) {
         if (!(depth > double(cfg.z_near) * (1.0 + 1e-3) + 1e-5 * std::fabs(depth))) return false;
     }
     return true;
+}
+
+Facing clear_facing(const Vec4& a, const Vec4& b, const Vec4& c, const float* eye) {
+    const Vec3d n = cross(sub(corner(b), corner(a)), sub(corner(c), corner(a)));
+    const Vec3d v = sub({eye[0], eye[1], eye[2]}, corner(a));
+    const double margin = kFacingMargin * std::sqrt(dot(n, n)) * std::sqrt(dot(v, v));
+    const double side = dot(n, v);
+    return side > margin ? Facing::Front : side < -margin ? Facing::Back : Facing::Unclear;
 }
 
 }  // namespace hvk

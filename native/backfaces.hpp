@@ -23,6 +23,15 @@ struct MeshClosure {
 // The triangles [first, end) of `tris`.
 MeshClosure mesh_closure(const std::vector<ShadowTriangle>& tris, uint32_t first);
 
+// Which side of a triangle's plane the eye is on, where it is clearly so: by more than
+// kFacingMargin, the angle it sees the plane at (radians). Then the device, whose facing comes from
+// the projected corners, finds the same but for a sliver whose projected area rounds to the other
+// sign. The host leaves clear back faces out of the raster pass's draw (raster_geometry.cpp), and
+// counts on clear front faces being drawn whatever the device culls (occlusion.cpp).
+enum class Facing { Front, Back, Unclear };
+constexpr double kFacingMargin = 1e-4;
+Facing clear_facing(const Vec4& a, const Vec4& b, const Vec4& c, const float* eye);
+
 // True when the configuration asks for the back-face skip, the raster pass draws the primaries, the
 // meshes are closed and face outward, and their bounding box lies wholly beyond the near plane (so
 // the camera is outside every surface and clipping opens none).

@@ -30,10 +30,8 @@ CameraBasis camera_basis(const hvk_config& c) {
             std::tan(c.fov_y_deg * M_PI / 360.0),
             double(c.width) / double(c.height)};
 }
-}  // namespace
-
-std::array<float, 16> view_projection(const hvk_config& c) {
-    const auto [eye, forward, right, up, tan_half, aspect] = camera_basis(c);
+std::array<float, 16> view_projection(const CameraBasis& basis, const hvk_config& c) {
+    const auto [eye, forward, right, up, tan_half, aspect] = basis;
 
     // View: rows right, up, -forward (right-handed, camera looks down -z).
     const double view[4][4] = {{right.x, right.y, right.z, -dot(right, eye)},
@@ -55,11 +53,15 @@ std::array<float, 16> view_projection(const hvk_config& c) {
         }
     return m;
 }
+}  // namespace
+
+std::array<float, 16> view_projection(const hvk_config& c) { return view_projection(camera_basis(c), c); }
 
 FrameParams frame_params(const hvk_config& c, const SceneBuffers& scene, bool skip_enclosure, const MapPlan* map) {
-    const auto [eye, forward, right, up, tan_half, aspect] = camera_basis(c);
+    const CameraBasis basis = camera_basis(c);
+    const auto [eye, forward, right, up, tan_half, aspect] = basis;
     FrameParams p{};
-    const std::array<float, 16> m = view_projection(c);
+    const std::array<float, 16> m = view_projection(basis, c);
     std::copy(m.begin(), m.end(), p.view_proj);
     p.eye = vec4(eye);
     p.cam_right = vec4(right, tan_half * aspect);

@@ -5,8 +5,8 @@
 #include <cstring>
 #include <limits>
 
+#include "backfaces.hpp"
 #include "scene.hpp"
-#include "vec3d.hpp"
 
 namespace hvk {
 
@@ -34,9 +34,6 @@ constexpr double kClipMargin = 1e-4;
 // from a covered region's boundary to count as surely covered (pixels): far above the
 // rasterizer's snapping of corners to 1/256 pixel.
 constexpr double kCoverMargin = 1.0 / 16.0;
-// Facing, as raster_geometry.cpp's back-face test: the eye in front of the triangle's plane by more
-// than this angle (radians), so that the device, whatever it culls, draws it.
-constexpr double kFrontFacingMargin = 1e-4;
 
 WindowCorner to_window(const Vec4& p, const std::array<float, 16>& m, uint32_t width, uint32_t height) {
     double clip[4];
@@ -52,26 +49,13 @@ WindowCorner to_window(const Vec4& p, const std::array<float, 16>& m, uint32_t w
                 std::fabs(y / height - 0.5) <= 0.5 + reach};
 }
 
-bool clearly_front_facing(const Vec4& a, const Vec4& b, const Vec4& c, const float* eye) {
-    const Vec3d n = cross(sub(corner(b), corner(a)), sub(corner(c), corner(a)));
-    const Vec3d v = sub({eye[0], eye[1], eye[2]}, corner(a));
-    return dot(n, v) > kFrontFacingMargin * std::sqrt(dot(n, n)) * std::sqrt(dot(v, v));
-}
-
-// How far the device's depth of a fragment of the triangle can stray from its plane through the
-// corners: infinite for a triangle of no projected area (its plane's slope is unbounded).
-double depth_slack(const WindowCorner& a, const WindowCorner& b, const WindowCorner& c, uint32_t width,
-                   uint32_t height) {
-    const double area2 = (b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y);
-    if (!(std::fabs(area2) > 1e-9)) return std::numeric_limits<double>::infinity();
-    const double dzdx = ((b.z - a.z) * (c.y - a.y) - (c.z - a.z) * (b.y - a.y)) / area2;
-    const double dzdy = ((c.z - a.z) * (b.x - a.x) - (b.z - a.z) * (c.x - a.x)) / area2;
-    return kDepthSlack + kSlopeSlack * (1.0 + kFrameReach * (std::fabs(dzdx) * width + std::fabs(dzdy) * height));
-}
+constexpr double kLeastArea2 = 1e-9;  // twice the projected area (pixels²) below which a triangle has no plane
 
 // A triangle in window coordinates: its three edges as distance functions (ex x + ey y + e0: how
-// far inside that edge, in pixels) and its depth plane.
+// far inside that edge, in pixels) and its depth plane. Of no use where its projected area is
+// about 0 (depth_slack: infinite).
 struct WindowTriangle {
+    double area2;         // twice the signed projected area
     double cx[3], cy[3];  // corners
     double ex[3], ey[3], e0[3];
     double z0, dzdx, dzdy, x0, y0;  // depth z0 + dzdx (x - x0) + dzdy (y - y0)
@@ -80,6 +64,8 @@ struct WindowTriangle {
 WindowTriangle window_triangle(const WindowCorner& a, const WindowCorner& b, const WindowCorner& c) {
     WindowTriangle t{};
     const double area2 = (b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y);
+    t.area2 = area2;
+    if (!(std::fabs(area2) > kLeastArea2)) return t;  // no plane to speak of: depth_slack says so
     const double s = area2 > 0.0 ? 1.0 : -1.0;
     const WindowCorner* v[3] = {&a, &b, &c};
     for (int i = 0; i < 3; ++i) {
@@ -104,6 +90,18 @@ WindowTriangle window_triangle(const WindowCorner& a, const WindowCorner& b, con
     return t;
 }
 
+// How far the device's depth of a fragment of the triangle can stray from its plane through the
+// corners: infinite for a triangle of no projected area (its plane's slope is unbounded).
+double depth_slack(const WindowTriangle& t, uint32_t width, uint32_t height) {
+    if (!(std::fabs(t.area2) > kLeastArea2)) return std::numeric_limits<double>::infinity();
+    return kDepthSlack + kSlopeSlack * (1.0 + kFrameReach * (std::fabs(t.dzdx) * width + std::fabs(t.dzdy) * height));
+}
+
+// How far (px, py) lies inside edge e's line (pixels; negative outside).
+double edge_distance(const WindowTriangle& t, int e, double px, double py) {
+    return t.ex[e] * px + t.ey[e] * py + t.e0[e];
+}
+
 // Distance from (px, py) to the segment from (ax, ay) to (bx, by) (window pixels).
 double segment_distance(double px, double py, double ax, double ay, double bx, double by) {
     const double dx = bx - ax, dy = by - ay, len2 = dx * dx + dy * dy;
@@ -115,13 +113,13 @@ double segment_distance(double px, double py, double ax, double ay, double bx, d
 // points within kCoverMargin of it, and so of what the device covers of it.
 bool near_triangle(const WindowTriangle& t, double px, double py) {
     for (int e = 0; e < 3; ++e)
-        if (t.ex[e] * px + t.ey[e] * py + t.e0[e] < -kCoverMargin) return false;
+        if (edge_distance(t, e, px, py) < -kCoverMargin) return false;
     return true;
 }
 // Does (px, py) lie inside the triangle or within kCoverMargin of it (Euclidean)?
 bool within_margin(const WindowTriangle& t, double px, double py) {
     double least = 0.0;  // the most negative edge distance: inside where it is 0
-    for (int e = 0; e < 3; ++e) least = std::min(least, t.ex[e] * px + t.ey[e] * py + t.e0[e]);
+    for (int e = 0; e < 3; ++e) least = std::min(least, edge_distance(t, e, px, py));
     if (least < -kCoverMargin) return false;  // beyond an edge's line by more: farther from the triangle
     if (least == 0.0) return true;
     for (int e = 0; e < 3; ++e)
@@ -193,12 +191,13 @@ std::vector<uint8_t> occluded_objects(const SceneBuffers& scene, const hvk_confi
             const uint32_t* v = &corners[3 * t];
             const WindowCorner &a = window[v[0]], &b = window[v[1]], &c = window[v[2]];
             if (!a.usable || !b.usable || !c.usable) continue;
-            if (!clearly_front_facing(scene.host_vertices[v[0]].position, scene.host_vertices[v[1]].position,
-                                      scene.host_vertices[v[2]].position, cfg.eye))
+            if (clear_facing(scene.host_vertices[v[0]].position, scene.host_vertices[v[1]].position,
+                             scene.host_vertices[v[2]].position, cfg.eye) != Facing::Front)
                 continue;
-            const double sl = depth_slack(a, b, c, width, height);
+            const WindowTriangle tri = window_triangle(a, b, c);
+            const double sl = depth_slack(tri, width, height);
             if (!std::isfinite(sl)) continue;
-            front.push_back(window_triangle(a, b, c));
+            front.push_back(tri);
             slack.push_back(sl);
             for (int i = 0; i < 3; ++i) {
                 const uint32_t p = v[i], q = v[(i + 1) % 3];
@@ -267,13 +266,16 @@ std::vector<uint8_t> occluded_objects(const SceneBuffers& scene, const hvk_confi
         for (size_t t = range.x; t < size_t(range.x) + range.y && behind; ++t) {
             const WindowCorner &a = window[corners[3 * t]], &b = window[corners[3 * t + 1]],
                                &c = window[corners[3 * t + 2]];
-            const double slack = a.usable && b.usable && c.usable ? depth_slack(a, b, c, width, height)
-                                                                  : std::numeric_limits<double>::infinity();
-            if (!std::isfinite(slack)) {
+            if (!a.usable || !b.usable || !c.usable) {
                 behind = false;
                 break;
             }
             const WindowTriangle tri = window_triangle(a, b, c);
+            const double slack = depth_slack(tri, width, height);
+            if (!std::isfinite(slack)) {
+                behind = false;
+                break;
+            }
             const PixelRect r = pixel_rect(tri.lo_x, tri.hi_x, tri.lo_y, tri.hi_y, kCoverMargin, width, height);
             for (int y = r.y0; y <= r.y1 && behind; ++y)
                 for (int x = r.x0; x <= r.x1 && behind; ++x) {

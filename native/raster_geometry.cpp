@@ -5,6 +5,7 @@
 #include <numeric>
 #include <vector>
 
+#include "backfaces.hpp"
 #include "camera.hpp"
 #include "occlusion.hpp"
 #include "scene.hpp"
@@ -13,16 +14,6 @@
 namespace hvk {
 
 namespace {
-// Is the eye behind the triangle's plane by more than the margin (the angle it sees the plane at,
-// in radians)? Then the device, whose facing comes from the projected corners, finds it a back
-// face too, but for a sliver whose projected area rounds to the other sign: a back face of a
-// closed mesh, behind a front face of it, so at most a depth-buffer tie (backfaces.hpp).
-constexpr double kBackFacingMargin = 1e-4;
-bool clearly_back_facing(const Vec4& a, const Vec4& b, const Vec4& c, const float* eye) {
-    const Vec3d n = cross(sub(corner(b), corner(a)), sub(corner(c), corner(a)));
-    const Vec3d v = sub({eye[0], eye[1], eye[2]}, corner(a));
-    return dot(n, v) < -kBackFacingMargin * std::sqrt(dot(n, n)) * std::sqrt(dot(v, v));
-}
 
 // The scene's vertex records and corners, object by object in the configured order, each record
 // where its first corner comes (so the draw reads its vertices in order, as the scene's own order
@@ -62,9 +53,11 @@ DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg, boo
         const UVec4& range = objects[k].range;
         const bool culled = skip_backfaces && (k > 0 || scene.enclosure_triangles == 0);
         for (size_t t = range.x; t < size_t(range.x) + range.y; ++t) {
-            if (culled && clearly_back_facing(scene.host_vertices[corners[3 * t]].position,
-                                              scene.host_vertices[corners[3 * t + 1]].position,
-                                              scene.host_vertices[corners[3 * t + 2]].position, cfg.eye))
+            // a clear back face of a closed mesh lies behind a front face of it: at most a
+            // depth-buffer tie (backfaces.hpp)
+            if (culled && clear_facing(scene.host_vertices[corners[3 * t]].position,
+                                       scene.host_vertices[corners[3 * t + 1]].position,
+                                       scene.host_vertices[corners[3 * t + 2]].position, cfg.eye) == Facing::Back)
                 continue;
             for (size_t c = 3 * t; c < 3 * t + 3; ++c) {
                 const uint32_t v = corners[c];
