@@ -162,6 +162,7 @@ class _SceneStats(ctypes.Structure):
         ("map_compare_linear", ctypes.c_uint32),
         ("backface_skip_applied", ctypes.c_uint32),
         ("occluded_objects", ctypes.c_uint32),
+        ("occluded_skip_applied", ctypes.c_uint32),
     ]
 
 
@@ -532,6 +533,7 @@ class SceneStats:
     map_compare_linear: int  # PCF taps are 2x2 filtered comparisons
     backface_skip_applied: int  # the raster pass culls back faces (closed meshes seen from outside)
     occluded_objects: int  # objects the raster pass leaves out as hidden from the eye (the occluded skip)
+    occluded_skip_applied: int  # the raster pass runs the occluded skip (never with primary rays)
 
     @property
     def skipped_faces(self) -> str:

@@ -106,9 +106,8 @@ def run_case(
     # enclosure's, tested apart), so the row leaves them blank.
     tests: int | float = counts.triangle_tests if accel != "rayquery" else float("nan")
     stats = renderer.scene_stats()
-    # occluded: the raster pass's own skip, so none with primary rays
     proven = {"enclosure": stats.enclosure_skip_applied, "backfaces": stats.backface_skip_applied,
-              "occluded": int(cfg.primary == "raster")}  # fmt: skip
+              "occluded": stats.occluded_skip_applied}  # fmt: skip
     applied = [s for s in cfg.skips if proven.get(s, 1)]
     frame_ms = float(np.median(t.wall_ms))
     shadow_ms = float(np.median(t.shadow_ms))

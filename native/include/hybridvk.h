@@ -105,6 +105,7 @@ typedef struct hvk_scene_stats {
     uint32_t map_compare_linear;
     uint32_t backface_skip_applied; /* the raster pass culls back faces (HVK_SKIP_BACKFACES, proven exact) */
     uint32_t occluded_objects;      /* objects the raster pass leaves out as hidden (HVK_SKIP_OCCLUDED) */
+    uint32_t occluded_skip_applied; /* the raster pass runs the occlusion skip (never with primary rays) */
 } hvk_scene_stats;
 
 /* A BVH as built for the device, for inspection: nodes (node_count * 16 floats, the layout of

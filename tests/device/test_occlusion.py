@@ -22,7 +22,9 @@ OTHER_EYE = (-3.5, 1.2, 1.5)  # a view the skip was not tuned on (as the draw-or
 def _outputs(r: Renderer, cfg: FrameConfig) -> tuple[list[np.ndarray], int]:
     r.configure(cfg)
     r.render(1)
-    return [*r.read_gbuffer(), *r.read_shading(), r.read_shadow(), r.read_final()], r.scene_stats().occluded_objects
+    stats = r.scene_stats()
+    assert stats.occluded_skip_applied == int("occluded" in cfg.skips and cfg.primary == "raster")
+    return [*r.read_gbuffer(), *r.read_shading(), r.read_shadow(), r.read_final()], stats.occluded_objects
 
 
 def _with_and_without(r: Renderer, cfg: FrameConfig) -> int:
