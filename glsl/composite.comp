@@ -16,6 +16,14 @@ void main() {
     ivec2 ip = ivec2(gl_GlobalInvocationID.xy);
     if (ip.x >= int(frame.dims.x) || ip.y >= int(frame.dims.y)) return;
     float shadowed = imageLoad(shadow_factor, ip).x;
-    vec3 c = (1.0 - shadowed) * imageLoad(g_phong, ip).rgb + shadowed * imageLoad(g_ambient, ip).rgb;
+    // A pixel wholly lit or wholly shadowed reads one of the two colours: the same sum, since
+    // (1 - 0) p + 0 a = p and 0 p + 1 a = a for the raster pass's finite colours.
+    vec3 c;
+    if (shadowed == 0.0)
+        c = imageLoad(g_phong, ip).rgb;
+    else if (shadowed == 1.0)
+        c = imageLoad(g_ambient, ip).rgb;
+    else
+        c = (1.0 - shadowed) * imageLoad(g_phong, ip).rgb + shadowed * imageLoad(g_ambient, ip).rgb;
     imageStore(final_image, ip, vec4(clamp(c, 0.0, 1.0), 1.0));
 }

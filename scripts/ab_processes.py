@@ -32,8 +32,8 @@ from hybrid_vk.provenance import source_commit, utc_now
 from hybrid_vk.reports.tables import write_csv
 
 COLUMNS = ["variant", "env", "device", "driver", "width", "height", "step", "triangles", "accel", "spp", "status",
-           "rounds", "frames", "shadow_ms", "gbuffer_ms", "frame_ms", "shadow_ms_vs_first", "frame_ms_vs_first",
-           "commit", "date"]  # fmt: skip
+           "rounds", "frames", "shadow_ms", "gbuffer_ms", "composite_ms", "frame_ms", "shadow_ms_vs_first",
+           "frame_ms_vs_first", "composite_ms_vs_first", "commit", "date"]  # fmt: skip
 
 _WORKER = """
 import json, sys
@@ -63,8 +63,10 @@ with Renderer() as r:
             t = r.render(frames)
             passes = getattr(t, "passes", None)
             gbuffer = next(iter(passes.values())) if passes else t.raster_ms
+            composite = passes.get("composite", []) if passes else []
             out["cases"][key] = {"status": "ok", "triangles": s.triangle_count, "shadow": list(map(float, t.shadow_ms)),
-                                 "gbuffer": list(map(float, gbuffer)), "frame": list(map(float, t.wall_ms))}
+                                 "gbuffer": list(map(float, gbuffer)), "composite": list(map(float, composite)),
+                                 "frame": list(map(float, t.wall_ms))}
 print(json.dumps(out))
 """
 
@@ -117,7 +119,7 @@ def main() -> int:
             cases = out["cases"]
             assert isinstance(cases, dict)
             for key, case in cases.items():
-                slot = times.setdefault((label, key), {"shadow": [], "gbuffer": [], "frame": []})
+                slot = times.setdefault((label, key), {"shadow": [], "gbuffer": [], "composite": [], "frame": []})
                 for what in slot:
                     slot[what] += case.get(what, [])
         print(f"round {rnd + 1}/{args.rounds} done", file=sys.stderr)
@@ -134,20 +136,23 @@ def main() -> int:
             base = times[(first, key)]
             base_shadow = float(np.median(base["shadow"])) if base["shadow"] else float("nan")
             base_frame = float(np.median(base["frame"])) if base["frame"] else float("nan")
+            base_composite = float(np.median(base["composite"])) if base["composite"] else float("nan")
             rows.append({
                 "variant": label, "env": " ".join(f"{k}={v}" for k, v in env.items()) or "-",
                 "device": info[label]["device"], "driver": info[label]["driver"], "width": args.res[0],
                 "height": args.res[1], "step": step, "triangles": case["triangles"], "accel": accel, "spp": args.spp,
                 "status": case["status"], "rounds": args.rounds, "frames": args.frames, "shadow_ms": med["shadow"],
-                "gbuffer_ms": med["gbuffer"], "frame_ms": med["frame"],
+                "gbuffer_ms": med["gbuffer"], "composite_ms": med["composite"], "frame_ms": med["frame"],
                 "shadow_ms_vs_first": med["shadow"] / base_shadow, "frame_ms_vs_first": med["frame"] / base_frame,
+                "composite_ms_vs_first": med["composite"] / base_composite,
                 **stamp,
             })  # fmt: skip
     write_csv(rows, args.out, COLUMNS)
     for r in rows:
         print(
             f"{r['variant']:>12} step {r['step']:>2} {r['accel']:<8} shadow {r['shadow_ms']:8.2f} ms "
-            f"({r['shadow_ms_vs_first']:.3f}x)  frame {r['frame_ms']:8.2f} ms ({r['frame_ms_vs_first']:.3f}x)"
+            f"({r['shadow_ms_vs_first']:.3f}x)  composite {r['composite_ms']:6.2f} ms "
+            f"({r['composite_ms_vs_first']:.3f}x)  frame {r['frame_ms']:8.2f} ms ({r['frame_ms_vs_first']:.3f}x)"
         )
     print(f"wrote {args.out}", file=sys.stderr)
     return 0

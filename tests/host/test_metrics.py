@@ -83,8 +83,13 @@ def test_composite_matches_the_device(renderer: Renderer, step_scenes: dict[int,
     renderer.render(1)
     phong, ambient = renderer.read_shading()
     assert np.isfinite(phong).all() and np.isfinite(ambient).all()
-    rebuilt = metrics.composite(renderer.read_shadow(), phong, ambient)
+    shadow = renderer.read_shadow()
+    rebuilt = metrics.composite(shadow, phong, ambient)
     final = renderer.read_final()[..., :3].astype(np.float64) / 255.0
     assert np.abs(rebuilt - final).max() <= 0.5 / 255.0 + 1e-6
+    # composite.comp reads one colour where the factor is 0 or 1, both where it lies between: all three seen
+    surface = renderer.read_gbuffer()[0][..., 3] > 0
+    assert (shadow[surface] == 0).any() and (shadow[surface] == 1).any()
+    assert ((shadow[surface] > 0) & (shadow[surface] < 1)).any()
     # The shading targets differ where there is light to lose: a shadow factor can change the image.
     assert (np.abs(phong - ambient)[..., :3].max(axis=-1) > 0.05).mean() > 0.5
