@@ -132,19 +132,17 @@ def main() -> int:
         for key, case in cases.items():
             step, accel = key.split("/")
             t = times[(label, key)]
-            med = {what: float(np.median(v)) if v else float("nan") for what, v in t.items()}
-            base = times[(first, key)]
-            base_shadow = float(np.median(base["shadow"])) if base["shadow"] else float("nan")
-            base_frame = float(np.median(base["frame"])) if base["frame"] else float("nan")
-            base_composite = float(np.median(base["composite"])) if base["composite"] else float("nan")
+            med, base = (
+                {what: float(np.median(v)) if v else float("nan") for what, v in runs.items()}
+                for runs in (t, times[(first, key)])
+            )
             rows.append({
                 "variant": label, "env": " ".join(f"{k}={v}" for k, v in env.items()) or "-",
                 "device": info[label]["device"], "driver": info[label]["driver"], "width": args.res[0],
                 "height": args.res[1], "step": step, "triangles": case["triangles"], "accel": accel, "spp": args.spp,
                 "status": case["status"], "rounds": args.rounds, "frames": args.frames, "shadow_ms": med["shadow"],
                 "gbuffer_ms": med["gbuffer"], "composite_ms": med["composite"], "frame_ms": med["frame"],
-                "shadow_ms_vs_first": med["shadow"] / base_shadow, "frame_ms_vs_first": med["frame"] / base_frame,
-                "composite_ms_vs_first": med["composite"] / base_composite,
+                **{f"{what}_ms_vs_first": med[what] / base[what] for what in ("shadow", "frame", "composite")},
                 **stamp,
             })  # fmt: skip
     write_csv(rows, args.out, COLUMNS)
