@@ -69,7 +69,6 @@ double Renderer::configure(const hvk_config& cfg) {
     skip_enclosure_ = p.skip_enclosure;
     skip_backfaces_ = p.skip_backfaces;
     skip_occluded_ = cfg.primary == HVK_PRIMARY_RASTER && scene_->raster.skip_occluded;
-    occluded_objects_ = skip_occluded_ ? scene_->raster.occluded_objects : 0;
     map_ = std::move(p.map);
     return pipeline_ms;
 }
@@ -127,7 +126,7 @@ hvk_scene_stats Renderer::scene_stats() const {
     }
     out.enclosure_skip_applied = frame_ && skip_enclosure_ ? 1u : 0u;
     out.backface_skip_applied = frame_ && skip_backfaces_ ? 1u : 0u;
-    out.occluded_objects = frame_ ? occluded_objects_ : 0u;
+    out.occluded_objects = frame_ && skip_occluded_ ? scene_->raster.occluded_objects : 0u;
     out.occluded_skip_applied = frame_ && skip_occluded_ ? 1u : 0u;
     if (frame_ && map_) {
         out.map_faces_skipped = map_->faces_skipped;

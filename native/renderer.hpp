@@ -47,11 +47,10 @@ class Renderer {
     const Context& ctx_;
     std::unique_ptr<SceneBuffers> scene_;
     std::unique_ptr<Frame> frame_;
-    bool skip_enclosure_ = false;    // the configured frame skips the enclosure (proven exact)
-    bool skip_backfaces_ = false;    // its raster pass culls back faces (proven exact)
-    bool skip_occluded_ = false;     // its raster pass runs the occlusion skip
-    uint32_t occluded_objects_ = 0;  // objects its raster pass leaves out as hidden (occlusion.hpp)
-    std::unique_ptr<MapPlan> map_;   // the configured frame's shadow map, if it has one
+    bool skip_enclosure_ = false;   // the configured frame skips the enclosure (proven exact)
+    bool skip_backfaces_ = false;   // its raster pass culls back faces (proven exact)
+    bool skip_occluded_ = false;    // its raster pass runs the occlusion skip (scene_->raster says what it left out)
+    std::unique_ptr<MapPlan> map_;  // the configured frame's shadow map, if it has one
     BvhCache bvh_cache_;
 };
 
