@@ -110,4 +110,14 @@ Facing clear_facing(const Vec4& a, const Vec4& b, const Vec4& c, const float* ey
     return side > margin ? Facing::Front : side < -margin ? Facing::Back : Facing::Unclear;
 }
 
+std::vector<Facing> clear_facings(const SceneBuffers& scene, const float* eye) {
+    const std::vector<uint32_t>& corners = scene.host_corner_vertex;
+    std::vector<Facing> out(corners.size() / 3);
+    for (size_t t = 0; t < out.size(); ++t)
+        out[t] =
+            clear_facing(scene.host_vertices[corners[3 * t]].position, scene.host_vertices[corners[3 * t + 1]].position,
+                         scene.host_vertices[corners[3 * t + 2]].position, eye);
+    return out;
+}
+
 }  // namespace hvk

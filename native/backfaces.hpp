@@ -31,6 +31,8 @@ MeshClosure mesh_closure(const std::vector<ShadowTriangle>& tris, uint32_t first
 enum class Facing { Front, Back, Unclear };
 constexpr double kFacingMargin = 1e-4;
 Facing clear_facing(const Vec4& a, const Vec4& b, const Vec4& c, const float* eye);
+// clear_facing of each of the scene's triangles (host_corner_vertex order), found once for both skips.
+std::vector<Facing> clear_facings(const SceneBuffers& scene, const float* eye);
 
 // True when the configuration asks for the back-face skip, the raster pass draws the primaries, the
 // meshes are closed and face outward, and their bounding box lies wholly beyond the near plane (so

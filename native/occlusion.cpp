@@ -154,7 +154,7 @@ PositionKey position_key(const Vec4& p) {
 }  // namespace
 
 std::vector<uint8_t> occluded_objects(const SceneBuffers& scene, const hvk_config& cfg,
-                                      const std::array<float, 16>& view_proj) {
+                                      const std::array<float, 16>& view_proj, const std::vector<Facing>& facing) {
     const uint32_t width = cfg.width, height = cfg.height;
     const std::vector<Object>& objects = scene.host_objects;
     const std::vector<uint32_t>& corners = scene.host_corner_vertex;
@@ -191,9 +191,7 @@ std::vector<uint8_t> occluded_objects(const SceneBuffers& scene, const hvk_confi
             const uint32_t* v = &corners[3 * t];
             const WindowCorner &a = window[v[0]], &b = window[v[1]], &c = window[v[2]];
             if (!a.usable || !b.usable || !c.usable) continue;
-            if (clear_facing(scene.host_vertices[v[0]].position, scene.host_vertices[v[1]].position,
-                             scene.host_vertices[v[2]].position, cfg.eye) != Facing::Front)
-                continue;
+            if (facing[t] != Facing::Front) continue;
             const WindowTriangle tri = window_triangle(a, b, c);
             const double sl = depth_slack(tri, width, height);
             if (!std::isfinite(sl)) continue;

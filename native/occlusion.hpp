@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "backfaces.hpp"
 #include "hybridvk.h"
 
 namespace hvk {
@@ -20,6 +21,7 @@ struct SceneBuffers;
 // the order, and a left-out object's fragments all lie behind the depth already written there.
 // The triangle that sets the host's depth at a pixel is never one of a left-out object's (its own
 // depth would have to lie in front of itself), so what the host counts on is drawn.
+// `facing`: each triangle's clear_facing from the eye (backfaces.hpp).
 std::vector<uint8_t> occluded_objects(const SceneBuffers& scene, const hvk_config& cfg,
-                                      const std::array<float, 16>& view_proj);
+                                      const std::array<float, 16>& view_proj, const std::vector<Facing>& facing);
 }  // namespace hvk

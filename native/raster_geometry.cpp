@@ -27,7 +27,7 @@ struct DrawGeometry {
     std::vector<uint32_t> indices;
 };
 DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg, bool skip_backfaces,
-                           const std::vector<uint8_t>& hidden) {
+                           const std::vector<Facing>& facing, const std::vector<uint8_t>& hidden) {
     const std::vector<Object>& objects = scene.host_objects;
     std::vector<uint32_t> order(objects.size());
     std::iota(order.begin(), order.end(), 0u);
@@ -55,10 +55,7 @@ DrawGeometry draw_geometry(const SceneBuffers& scene, const hvk_config& cfg, boo
         for (size_t t = range.x; t < size_t(range.x) + range.y; ++t) {
             // a clear back face of a closed mesh lies behind a front face of it: at most a
             // depth-buffer tie (backfaces.hpp)
-            if (culled && clear_facing(scene.host_vertices[corners[3 * t]].position,
-                                       scene.host_vertices[corners[3 * t + 1]].position,
-                                       scene.host_vertices[corners[3 * t + 2]].position, cfg.eye) == Facing::Back)
-                continue;
+            if (culled && facing[t] == Facing::Back) continue;
             for (size_t c = 3 * t; c < 3 * t + 3; ++c) {
                 const uint32_t v = corners[c];
                 if (placed[v] == kUnplaced) {
@@ -85,9 +82,11 @@ void ensure_raster_geometry(const Context& ctx, SceneBuffers& scene, const hvk_c
         r.skip_occluded == skip_occluded && same_view)
         return;
     r.made = false;  // until both buffers exist (a failed upload leaves none bound)
-    const std::vector<uint8_t> hidden =
-        skip_occluded ? occluded_objects(scene, cfg, view_proj) : std::vector<uint8_t>(scene.host_objects.size(), 0);
-    const DrawGeometry g = draw_geometry(scene, cfg, skip_backfaces, hidden);
+    const std::vector<Facing> facing =
+        skip_backfaces || skip_occluded ? clear_facings(scene, cfg.eye) : std::vector<Facing>{};
+    const std::vector<uint8_t> hidden = skip_occluded ? occluded_objects(scene, cfg, view_proj, facing)
+                                                      : std::vector<uint8_t>(scene.host_objects.size(), 0);
+    const DrawGeometry g = draw_geometry(scene, cfg, skip_backfaces, facing, hidden);
     r.vertices = make_uploaded_buffer(ctx, g.vertices.data(), g.vertices.size() * sizeof(RasterVertex),
                                       VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
     r.indices = make_uploaded_buffer(ctx, g.indices.data(), g.indices.size() * sizeof(uint32_t),
