@@ -39,18 +39,27 @@ def _with_and_without(r: Renderer, cfg: FrameConfig) -> int:
     return left_out
 
 
-@pytest.mark.parametrize("eye", [None, OTHER_EYE], ids=["thesis-eye", "other-eye"])
+# The fewest objects each view must leave out at 320x240: the counts measured on 1f660ca (0 and 1,
+# 2 and 6, 181 and 244, 5 796 and 6 581), the larger ones with a sixth of slack. At step 3 the
+# thesis eye sees past every box, so there the skip must run and leave nothing out.
+LEAST_LEFT_OUT = {
+    (3, "thesis-eye"): 0, (3, "other-eye"): 1, (5, "thesis-eye"): 2, (5, "other-eye"): 6,
+    (7, "thesis-eye"): 150, (7, "other-eye"): 200, (9, "thesis-eye"): 4800, (9, "other-eye"): 5500,
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("eye", ["thesis-eye", "other-eye"])
 @pytest.mark.parametrize("skips", [("enclosure",), ("enclosure", "backfaces")], ids=["drawn", "culled"])
-@pytest.mark.parametrize(("step", "least"), [(3, 0), (5, 0), (7, 20), (9, 2000)])
-def test_thesis_outputs_bit_identical(
-    renderer: Renderer, step: int, least: int, skips: tuple[str, ...], eye: tuple[float, ...] | None
-) -> None:
+@pytest.mark.parametrize("step", [3, 5, 7, 9])
+def test_thesis_outputs_bit_identical(renderer: Renderer, step: int, skips: tuple[str, ...], eye: str) -> None:
     scene = thesis_scene(step)
     upload(renderer, scene)
     cfg = frame_config(scene, 320, 240, accel="bvh", skips=skips)
-    if eye is not None:
-        cfg = dataclasses.replace(cfg, eye=eye)
-    assert _with_and_without(renderer, cfg) >= least
+    if eye == "other-eye":
+        cfg = dataclasses.replace(cfg, eye=OTHER_EYE)
+    least = LEAST_LEFT_OUT[(step, eye)]
+    left_out = _with_and_without(renderer, cfg)
+    assert left_out >= least if least > 0 else left_out == 0
 
 
 def _cubes(centres_halves: list[tuple[tuple[float, float, float], float]]) -> Scene:
@@ -93,7 +102,7 @@ def test_exact_with_the_eye_among_the_boxes_and_off_with_primary_rays(renderer: 
     cfg = frame_config(scene, 160, 120, accel="bvh", skips=("enclosure", "occluded"))
     centre = scene.vertices[8:].mean(axis=0)
     inside = dataclasses.replace(cfg, eye=tuple(float(c) for c in centre), skips=("enclosure",))  # among the boxes
-    _with_and_without(renderer, inside)  # bit-identical, whatever it leaves out
+    assert _with_and_without(renderer, inside) > 0  # bit-identical, and the boxes behind the nearest are left out
     _, left_out = _outputs(renderer, dataclasses.replace(cfg, primary="ray"))
     assert left_out == 0
 
