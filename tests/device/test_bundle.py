@@ -36,12 +36,14 @@ def _shadow(r: Renderer, cfg: FrameConfig) -> F32:
 
 def _both(r: Renderer, cfg: FrameConfig, **bundle: object) -> tuple[F32, F32]:
     """(shadow with per-ray walks, shadow with bundle traversal); the counting pass of each casts
-    the same rays and is never cut short."""
+    the same rays and is never cut short, and only the second walks bundles (so an equal image is
+    not a traversal field the renderer ignored)."""
     images, counts = [], []
     for traversal in ("ray", "bundle"):
         images.append(_shadow(r, dataclasses.replace(cfg, traversal=traversal, **bundle)))
-        counts.append(r.count_tests())
+        counts.append(r.count_shadow())
     assert counts[0].truncated_pixels == counts[1].truncated_pixels == 0
+    assert counts[0].walks == 0 and (counts[1].walks > 0 or counts[1].rays_cast == 0)
     assert (counts[0].shadow_rays, counts[0].rays_cast) == (counts[1].shadow_rays, counts[1].rays_cast)
     assert np.isfinite(images[1]).all()
     return images[0], images[1]

@@ -82,6 +82,25 @@ def test_bit_identical_for_every_sampler(
     assert _penumbra(_identical(renderer, cfg, choice)) > 0
 
 
+@pytest.mark.parametrize("traversal", ["ray", "bundle"])
+def test_each_choice_changes_the_walks(renderer: Renderer, traversal: str, choice: Choice) -> None:
+    """The witness for every test here: the two values reach the walks (the per-ray walks, and an
+    overflowed bundle's from its entry), which test other boxes, so an equal image is a result and
+    not a field the renderer ignored."""
+    scene = thesis_scene(5)
+    upload(renderer, scene)
+    cfg = frame_config(scene, WIDTH, HEIGHT, accel="bvh", traversal=traversal)
+    if traversal == "bundle":
+        cfg = dataclasses.replace(cfg, bundle_capacity=1, bundle_rows=8)
+    field, values = choice
+    counts = []
+    for value in values:
+        _shadow(renderer, dataclasses.replace(cfg, **{field: value}))
+        counts.append(renderer.count_shadow())
+    assert counts[0].walk_box_tests > 0
+    assert counts[0].walk_box_tests != counts[1].walk_box_tests
+
+
 def test_bit_identical_in_the_bundle_fallback(renderer: Renderer, choice: Choice) -> None:
     """A capacity of 1 makes most bundles overflow: their rays walk from the bundle's entry node,
     the threaded walk from that node's entry."""

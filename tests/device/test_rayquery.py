@@ -69,12 +69,7 @@ def test_the_upload_order_changes_nothing_but_the_structure(
     scene = step_scenes[3]
     upload(rq, scene)
     frames = [
-        render_frame(
-            rq,
-            _config(scene, primary=primary) | {}
-            if False
-            else dataclasses.replace(_config(scene, primary=primary), as_order=order),
-        )
+        render_frame(rq, dataclasses.replace(_config(scene, primary=primary), as_order=order))
         for order in ("morton", "leaf", "index")
     ]
     for f in frames[1:]:

@@ -108,12 +108,13 @@ def test_each_skip_is_bit_identical(renderer: Renderer, accel: str, primary: str
     scene = thesis_scene(3)
     upload(renderer, scene)
     off, _ = shadow_and_position(renderer, scene, accel, primary, skips=())
+    cast_off = renderer.count_tests().rays_cast
     on, _ = shadow_and_position(renderer, scene, accel, primary, skips=(skip,))
     if skip == "enclosure":
         assert renderer.scene_stats().enclosure_skip_applied == 1
     assert np.array_equal(on, off)
-    if skip == "horizon":
-        assert float(np.mean(off == 1.0)) > 0.01  # pixels the skip answers without rays do exist
+    if skip == "horizon":  # it answers pixels without rays
+        assert renderer.count_tests().rays_cast < cast_off
 
 
 @pytest.mark.parametrize("origin", ["ulp", "fixed"])

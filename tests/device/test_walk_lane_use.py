@@ -80,3 +80,4 @@ def test_sample_lanes_count_every_lane(renderer: Renderer) -> None:
         counts.append(renderer.count_shadow())
     assert counts[0].box_tests == counts[1].box_tests == counts[1].walk_box_tests > 0
     assert counts[0].triangle_tests == counts[1].triangle_tests
+    assert counts[0].walk_slots != counts[1].walk_slots  # the lanes hold other rays: the layout did change
