@@ -13,6 +13,7 @@ import pytest
 from support import Cli
 
 from hybrid_vk.measure.bench import CSV_COLUMNS_TEMPLATE, PASS_COLUMNS
+from hybrid_vk.scene import thesis_scene
 
 
 def write_obj(path: Path, text: str) -> Path:
@@ -165,12 +166,20 @@ def test_scene_export(tmp_path: Path, cli: Cli) -> None:
     z = np.load(tmp_path / "s.npz")
     assert z["vertices"].dtype == np.float32 and z["vertices"].shape[1] == 3
     assert z["faces"].dtype == np.int32 and z["faces"].shape == (12 + 216, 3)
-    for key in ("camera_eye", "camera_target", "camera_up", "camera_fov_y_deg", "light_center", "light_radius"):
-        assert key in z
+    scene = thesis_scene(3)  # the file holds the scene the tool renders, value for value
+    for key in ("vertices", "faces", "albedo", "object_ranges"):
+        assert np.array_equal(z[key], getattr(scene, key)), key
+    camera, light = scene.camera, scene.light
+    expected = {
+        "camera_eye": camera.eye, "camera_target": camera.target, "camera_up": camera.up,
+        "camera_fov_y_deg": camera.fov_y_deg, "light_center": light.center, "light_radius": light.radius,
+    }  # fmt: skip
+    for key, want in expected.items():
+        assert np.array_equal(z[key], np.asarray(want, dtype=np.float32)), key
     import trimesh
 
     m = trimesh.load(tmp_path / "s.obj", force="mesh", process=False)
-    assert len(m.faces) == 228 and np.allclose(m.vertices, z["vertices"], atol=1e-6)
+    assert np.array_equal(np.asarray(m.faces), scene.faces) and np.allclose(m.vertices, z["vertices"], atol=1e-6)
 
 
 def test_info(tmp_path: Path, cli: Cli) -> None:
