@@ -556,9 +556,9 @@ def cmd_info(args: argparse.Namespace) -> int:
     from .native import list_devices
 
     devices = list_devices()
-    chosen = resolve_device(_device_selector(args.device))
-    with Renderer(device=chosen) as r:
+    with _open_renderer(args.device) as r:  # HYBRIDVK_VALIDATION holds here as for every verb
         d, heap = r.device, r.heap
+        _validation_clean(r)
     for dev in devices:
         print(f"device {dev.index}: {dev.name} [{dev.device_type}]{'  <- chosen' if dev.name == d.name else ''}")
     print(f"driver: {d.driver}")
