@@ -27,9 +27,9 @@ DEFAULT_SKIPS: dict[str, tuple[str, ...]] = {
 
 
 # How each mode's shadow rays walk its structure by default: only bvh has a choice, and there
-# bundles (one walk per subgroup bundle, exact) measured faster or equal at every step
-# (results/bundle-traversal.csv, 640x480 spp 3: 0.63x, 0.62x, 0.91x the per-ray pass at steps 1,
-# 5, 7; 0.98-1.03x at steps 8-10, where most bundles overflow; docs/decisions.md).
+# bundles (one walk per subgroup bundle, exact) measured faster at every thesis step
+# (results/bundle-traversal-broadcast-votes.csv, 640x480 spp 3: 0.92x, 0.53x, 0.76x, 0.97x the
+# per-ray pass at steps 1, 5, 7, 10, where at step 10 most bundles overflow; docs/results.md).
 DEFAULT_TRAVERSAL: dict[str, str] = {"bvh": "bundle"}
 
 
