@@ -192,7 +192,7 @@ def _mirror_inputs(r: Renderer, scene: Scene, **kw: object) -> tuple[Guides, F32
 
 
 @pytest.mark.parametrize("value", [0.0, 0.37, 1.0])
-def test_a_constant_input_stays_constant(renderer: Renderer, value: float) -> None:
+def test_the_mirrors_keep_a_constant_input_constant(renderer: Renderer, value: float) -> None:
     """Every tap adds its difference to the centre: a constant comes out exactly as it went in,
     whatever the widths and edge stops (the mirror, on the device's guides and blocker distances)."""
     g, aux = _mirror_inputs(renderer, thesis_scene(3))
@@ -203,7 +203,7 @@ def test_a_constant_input_stays_constant(renderer: Renderer, value: float) -> No
         assert np.array_equal(out, constant)
 
 
-def test_outputs_stay_in_the_unit_range_on_noise(renderer: Renderer) -> None:
+def test_the_mirrors_stay_in_the_unit_range_on_noise(renderer: Renderer) -> None:
     g, aux = _mirror_inputs(renderer, thesis_scene(3))
     rng = np.random.default_rng(1)
     for noise in (rng.uniform(0, 1, aux.shape[:2]), (rng.uniform(0, 1, aux.shape[:2]) > 0.5).astype(float)):
@@ -213,7 +213,7 @@ def test_outputs_stay_in_the_unit_range_on_noise(renderer: Renderer) -> None:
             assert np.isfinite(out).all() and out.min() >= 0 and out.max() <= 1
 
 
-def test_widths_vanish_with_the_light(renderer: Renderer) -> None:
+def test_the_mirrors_widths_vanish_with_the_light(renderer: Renderer) -> None:
     """beta = sigma_l s2 / (3 mu), sigma_l = r / 2: linear in the light's radius, 0 for a point."""
     g, aux = _mirror_inputs(renderer, thesis_scene(3))
     s2 = np.where(aux[..., 3] >= 0, 0.5, -1.0)
