@@ -443,15 +443,16 @@ def test_sample_lanes_change_nothing_but_the_layout(
     # sample lanes are a layout of the per-ray walk (bundle traversal refuses them)
     cfg = replace(_config(scene, accel, width=61, height=47, spp=spp, sampler=sampler), skips=("enclosure", "horizon"),
                   traversal="ray")  # fmt: skip
-    results, slots = [], []
+    results = []
     for lanes in (False, True):
         renderer.configure(replace(cfg, sample_lanes=lanes))
         renderer.render(1)
-        results.append((renderer.read_shadow(), renderer.count_tests()))
-        slots.append(renderer.count_shadow().walk_slots if accel == "bvh" else 0)
+        results.append((renderer.read_shadow(), renderer.count_shadow()))  # one counting pass: every total
     assert np.array_equal(results[0][0], results[1][0])
-    assert results[0][1] == results[1][1]
-    assert accel != "bvh" or slots[0] != slots[1]  # the walks' SIMD lanes hold other rays: the layout changed
+    (_, off), (_, on) = results
+    same = ("triangle_tests", "shadow_rays", "rays_cast", "truncated_pixels", "box_tests")
+    assert [getattr(off, f) for f in same] == [getattr(on, f) for f in same]
+    assert accel != "bvh" or off.walk_slots != on.walk_slots  # the lanes hold other rays: the layout changed
     assert ((results[0][0] > 0) & (results[0][0] < 1)).any()
 
 
