@@ -61,7 +61,9 @@ def old_lavapipe() -> dict[str, str]:
     """Environment that runs a child process on Debian 12's own lavapipe (Mesa 22.3, unpacked by
     scripts/old-lavapipe.sh, not installed): the driver with the loop cap. Skips where apt has no
     such package (not Debian 12)."""
-    cache = Path(os.environ.get("HYBRIDVK_CACHE", Path.home() / ".cache" / "hybridvk")) / "lavapipe-22.3"
+    # Beside the converged references' default cache, never inside $HYBRIDVK_CACHE: that variable
+    # names the references' own folder (hybrid_vk/references/converged.py default_cache_dir).
+    cache = Path.home() / ".cache" / "hybridvk" / "lavapipe-22.3"
     script = Path(__file__).resolve().parent.parent / "scripts" / "old-lavapipe.sh"
     p = subprocess.run([str(script), str(cache)], capture_output=True, text=True, check=False, timeout=300)
     if p.returncode != 0:
