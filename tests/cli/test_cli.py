@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 from support import Cli
 
+from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.measure.bench import CSV_COLUMNS_TEMPLATE, PASS_COLUMNS
+from hybrid_vk.native import Renderer
 from hybrid_vk.scene import thesis_scene
 
 
@@ -140,7 +142,7 @@ def test_bench_compare_thesis(tmp_path: Path, cli: Cli) -> None:
     assert float(row["ratio"]) == pytest.approx(float(row["fps"]) / 422.2, rel=1e-4)
 
 
-def test_render_outputs(tmp_path: Path, cli: Cli) -> None:
+def test_render_outputs(tmp_path: Path, cli: Cli, renderer: Renderer) -> None:
     p = cli.run(["render", "--res", "40x30", "--step", "2", "--spp", "4", "--out", "f.png", "--shadow-out", "s.npy",
                   "--gbuffer-out", "g.npz"], tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stderr
@@ -158,6 +160,18 @@ def test_render_outputs(tmp_path: Path, cli: Cli) -> None:
 
     img = matplotlib.image.imread(tmp_path / "f.png")
     assert img.shape[:2] == (30, 40)
+    # The files hold the library's own frame of the same configuration (the default options and
+    # scene seed), rendered here in-process: the factor bit for bit, the image as PNG bytes.
+    scene = thesis_scene(2, seed=1)
+    upload(renderer, scene)
+    renderer.configure(frame_config(scene, 40, 30, spp=4))
+    renderer.render(1)
+    assert np.array_equal(shadow, renderer.read_shadow())
+    final = renderer.read_final()[..., :3]
+    expected = tmp_path / "expected.png"
+    matplotlib.image.imsave(expected, final, format="png")
+    assert np.array_equal(img, matplotlib.image.imread(expected))
+    assert len(np.unique(img[..., :3].reshape(-1, 3), axis=0)) > 8  # shaded, not one flat colour
 
 
 def test_scene_export(tmp_path: Path, cli: Cli) -> None:
@@ -197,17 +211,24 @@ def test_help_everywhere(tmp_path: Path, cli: Cli) -> None:
         assert p.returncode == 0 and "usage:" in p.stdout
 
 
-def test_bench_bvh_records_build_and_skips(tmp_path: Path, cli: Cli) -> None:
-    _, rows = cli.bench(tmp_path, ["--res", "32x24", "--steps", "3", "--accel", "spheres,bvh", "--frames", "2"])
+def test_bench_bvh_records_build_and_skips(tmp_path: Path, cli: Cli, renderer: Renderer) -> None:
+    _, rows = cli.bench(tmp_path, ["--res", "32x24", "--steps", "5", "--accel", "spheres,bvh", "--frames", "2"])
     bvh = [r for r in rows if r["accel"] == "bvh"]
     spheres = {r["step"]: r for r in rows if r["accel"] == "spheres"}
-    assert len(bvh) == 3
+    assert len(bvh) == 5
     for r in bvh:
-        assert (
-            r["skips"] == "backfaces+enclosure+occluded" and float(r["bvh_build_ms"]) >= 0 and int(r["bvh_depth"]) >= 1
-        )
-        assert int(r["occluded_objects"]) >= 0  # counted where the skip applies
+        assert r["skips"] == "backfaces+enclosure+occluded" and float(r["bvh_build_ms"]) > 0
+        # The row reports the library's own figures for the same configuration (the default
+        # options and scene seed), in a process of its own.
+        scene = thesis_scene(int(r["step"]), seed=1)
+        upload(renderer, scene)
+        renderer.configure(frame_config(scene, 32, 24, accel="bvh"))
+        stats = renderer.scene_stats()
+        assert int(r["occluded_objects"]) == stats.occluded_objects
+        assert (int(r["bvh_nodes"]), int(r["bvh_depth"])) == (stats.bvh_nodes, stats.bvh_depth)
         assert int(r["ray_triangle_tests"]) < int(spheres[r["step"]]["ray_triangle_tests"])
+    # Steps 4 and 5 have boxes hidden behind others at this size: the skip's count is not always 0.
+    assert max(int(r["occluded_objects"]) for r in bvh) > 0
     assert all(r["skips"] == "-" and r["bvh_build_ms"] == "" and r["occluded_objects"] == "" for r in spheres.values())
 
 
