@@ -1,7 +1,8 @@
 """The raster pass's draw order (hvk_config.draw_order): the objects after the enclosure drawn
 nearest first or as the scene lists them. The depth test keeps the nearest fragment whatever the
-order, so every G-buffer output is bit-identical; a wrong order of index ranges (a triangle lost or
-drawn twice, the enclosure moved into the culled draw) would show here."""
+order, so every G-buffer output is bit-identical wherever no two objects' fragments tie in depth
+(at a tie the first drawn stays: the witness below); a wrong order of index ranges (a triangle lost
+or drawn twice, the enclosure moved into the culled draw) would show here."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import pytest
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.mesh import place_mesh
 from hybrid_vk.native import FrameConfig, NativeError, Renderer
-from hybrid_vk.scene import Scene, thesis_scene
+from hybrid_vk.scene import WALL_ALBEDO, Scene, room, thesis_scene
 
 
 def _outputs(r: Renderer, cfg: FrameConfig) -> list[np.ndarray]:
@@ -75,3 +76,34 @@ def test_geometry_made_again_for_another_eye(renderer: Renderer) -> None:
         assert np.array_equal(x, y), f"output {k} differs"
     upload(renderer, scene)  # a new scene: made again from it
     assert np.array_equal(_outputs(renderer, moved)[0], b[0])
+
+
+def _tied_quads() -> Scene:
+    """The room and two objects whose front quads coincide, in the view, at the same depth: red
+    listed first, blue second. Blue also holds a small triangle beside the eye, out of view, so
+    its bounding sphere comes nearest: the two orders draw them the other way round."""
+    room_vertices, room_faces = room()
+    quad = np.array([[-0.5, 1.0, -2.0], [0.5, 1.0, -2.0], [0.5, 2.0, -2.0], [-0.5, 2.0, -2.0]])
+    beside_eye = np.array([[1.0, 2.6, 1.5], [1.1, 2.6, 1.5], [1.0, 2.7, 1.5]])
+    vertices = np.concatenate([room_vertices, quad, quad, beside_eye]).astype(np.float32)
+    red, blue = 8 + np.array([[0, 1, 2], [0, 2, 3]]), 12 + np.array([[0, 1, 2], [0, 2, 3]])
+    faces = np.concatenate([room_faces, red, blue, [[16, 17, 18]]]).astype(np.int32)
+    albedo = np.concatenate([WALL_ALBEDO, [[0.9, 0.1, 0.1]] * 2, [[0.1, 0.1, 0.9]] * 3]).astype(np.float32)
+    ranges = np.array([[0, 12], [12, 2], [14, 3]], dtype=np.uint32)
+    base = thesis_scene(1)
+    return Scene("tied-quads", vertices, faces, albedo, ranges, base.camera, base.light, enclosure_triangles=12)
+
+
+def test_the_order_drawn_is_the_order_asked(renderer: Renderer) -> None:
+    # A witness that each order ran: where two objects' fragments tie in depth, the depth test
+    # (LESS) keeps the first drawn, so the tie shows the order. (No thesis scene has such a tie.)
+    scene = _tied_quads()
+    assert (scene.face_normals()[12:14] @ np.array([0.0, 0.0, 1.0]) > 0).all()  # facing the eye
+    upload(renderer, scene)
+    cfg = frame_config(scene, 64, 48, accel="bvh", skips=("enclosure",))
+    colours = {}
+    for order in ("scene", "near-first"):
+        phong, _ = _outputs(renderer, dataclasses.replace(cfg, draw_order=order))[2:]
+        colours[order] = phong[24, 32, :3]
+    assert colours["scene"][0] > colours["scene"][2], colours  # red, listed first, drawn first
+    assert colours["near-first"][2] > colours["near-first"][0], colours  # blue, its sphere nearer
