@@ -8,8 +8,11 @@ multiples of 1/spp, so they are compared exactly, never within a tolerance.
 
 from __future__ import annotations
 
+import shutil
+import subprocess
 import warnings
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
@@ -70,18 +73,49 @@ def _pcg4d_python(v: tuple[int, ...]) -> tuple[int, int, int, int]:
     return x, y, z, w
 
 
-# Pinned outputs (from _pcg4d_python): a change to either implementation shows here.
-@pytest.mark.parametrize(
-    ("v", "pinned"),
-    [
-        ((0, 0, 0, 0), (251852841, 760645481, 850445371, 3542436074)),
-        ((1, 2, 3, 4), (908250390, 4044648920, 3775961919, 45698095)),
-        ((_MASK, _MASK, _MASK, _MASK), (2538526866, 3222658151, 2677364576, 2713428488)),
-    ],
-)
+# Pinned outputs (from _pcg4d_python, and the paper's listing compiled as C below): a change to
+# any implementation shows here.
+_PINNED_PCG4D = [
+    ((0, 0, 0, 0), (251852841, 760645481, 850445371, 3542436074)),
+    ((1, 2, 3, 4), (908250390, 4044648920, 3775961919, 45698095)),
+    ((_MASK, _MASK, _MASK, _MASK), (2538526866, 3222658151, 2677364576, 2713428488)),
+]
+
+
+@pytest.mark.parametrize(("v", "pinned"), _PINNED_PCG4D)
 def test_pcg4d_pinned_values(v: tuple[int, int, int, int], pinned: tuple[int, int, int, int]) -> None:
     assert _pcg4d_python(v) == pinned
     assert tuple(int(h) for h in ref.pcg4d(*v)) == pinned
+
+
+# Jarzynski & Olano 2020 ("Hash Functions for GPU Rendering", JCGT 9(3)), its pcg4d listing as C:
+# uint32_t wraps as GLSL's uint does. The pinned values' third source, apart from both Pythons.
+_PCG4D_C = r"""
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+int main(int argc, char** argv) {
+    uint32_t v[4];
+    for (int i = 0; i < 4; ++i) v[i] = (uint32_t)strtoul(argv[1 + i], 0, 10);
+    for (int i = 0; i < 4; ++i) v[i] = v[i] * 1664525u + 1013904223u;
+    v[0] += v[1] * v[3]; v[1] += v[2] * v[0]; v[2] += v[0] * v[1]; v[3] += v[1] * v[2];
+    for (int i = 0; i < 4; ++i) v[i] ^= v[i] >> 16u;
+    v[0] += v[1] * v[3]; v[1] += v[2] * v[0]; v[2] += v[0] * v[1]; v[3] += v[1] * v[2];
+    printf("%u %u %u %u\n", v[0], v[1], v[2], v[3]);
+    return argc == 5 ? 0 : 1;
+}
+"""
+
+
+def test_pcg4d_pinned_values_from_the_papers_listing(tmp_path: Path) -> None:
+    cc = shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    (tmp_path / "pcg4d.c").write_text(_PCG4D_C)
+    subprocess.run([cc, "-O0", "-o", str(tmp_path / "pcg4d"), str(tmp_path / "pcg4d.c")], check=True, timeout=60)
+    for v, pinned in _PINNED_PCG4D:
+        out = subprocess.run([str(tmp_path / "pcg4d"), *map(str, v)], capture_output=True, text=True, check=True)
+        assert tuple(int(h) for h in out.stdout.split()) == pinned, v
 
 
 def test_pcg4d_matches_python_ints_without_warnings() -> None:
