@@ -1,5 +1,5 @@
 """float64 NumPy mirrors of the denoise pass's two filters (glsl/denoise_aaf.comp,
-glsl/denoise_atrous.comp), written from the shaders' rules, for tests/test_denoise.py: the device
+glsl/denoise_atrous.comp), written from the shaders' rules, for tests/device/test_denoise.py: the device
 must agree with them on its own inputs, and the filters' invariants are checked on them with
 inputs no scene can make (a constant 0.37, a noise field).
 

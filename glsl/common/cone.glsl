@@ -16,7 +16,7 @@
 // by a part in a thousand plus CONE_ULPS of the largest coordinate involved (the sampled light
 // point, the ray's direction and a box's centre are each a few ulps off; the G-buffer point and
 // the lifted origin are the very floats the rays use). A safety factor, not a measured need: with
-// all three margins at 0 the images stayed bit-identical in tests/test_skip_lit.py and at thesis
+// all three margins at 0 the images stayed bit-identical in tests/device/test_skips.py and at thesis
 // steps 7 and 9 (160x120, spp 16).
 const float CONE_GROW = 1.001;
 const float CONE_SIN_SLACK = 1e-4;

@@ -1,7 +1,7 @@
 #ifndef HVK_ORIGIN_GLSL
 #define HVK_ORIGIN_GLSL
 // Where a shadow ray starts: the G-buffer position pushed off its surface along the geometric
-// normal n. ORIGIN (spec.glsl, HVK_ORIGIN_*) picks the rule; hybrid_vk/reference.py mirrors
+// normal n. ORIGIN (spec.glsl, HVK_ORIGIN_*) picks the rule; hybrid_vk/references/mirror.py mirrors
 // both, the ulp rule bit for bit in float32.
 #include "frame.glsl"
 #include "spec.glsl"

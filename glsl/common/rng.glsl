@@ -1,7 +1,7 @@
 #ifndef HVK_RNG_GLSL
 #define HVK_RNG_GLSL
 // Per-pixel, per-sample random numbers with no shared table: pcg4d of (x, y, sample, seed).
-// Jarzynski & Olano, "Hash Functions for GPU Rendering", JCGT 2020. hybrid_vk/reference.py
+// Jarzynski & Olano, "Hash Functions for GPU Rendering", JCGT 2020. hybrid_vk/references/mirror.py
 // implements the same integer hash so the CPU reference can rebuild every sample point.
 uvec4 pcg4d(uvec4 v) {
     v = v * 1664525u + 1013904223u;

@@ -1,7 +1,7 @@
 #ifndef HVK_SAMPLERS_GLSL
 #define HVK_SAMPLERS_GLSL
 // Light samplers: where shadow ray s of pixel px ends on the light. SAMPLER (a specialization
-// constant of shadow.comp) picks one; hybrid_vk/reference.py mirrors each in float64. The true
+// constant of shadow.comp) picks one; hybrid_vk/references/mirror.py mirrors each in float64. The true
 // shadow factor is the blocked fraction of the light's visible cap (the cone it subtends at o):
 // the three cone samplers estimate it without bias; volume, surface and thesis are biased.
 #include "spec.glsl"

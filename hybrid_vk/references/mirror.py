@@ -139,7 +139,7 @@ def cone_samples(
 
 
 def strata_x(spp: int) -> int:
-    """Columns of the stratified grid: the largest divisor of spp not above its square root (passes.cpp)."""
+    """Columns of the stratified grid: the largest divisor of spp not above its square root (native/pass_shadow.cpp)."""
     return max(d for d in range(1, int(np.sqrt(spp)) + 2) if d * d <= spp and spp % d == 0)
 
 
@@ -304,7 +304,7 @@ def _chunks(n: int, size: int) -> Iterator[tuple[int, int]]:
 def first_hit(triangles: npt.ArrayLike, origins: npt.ArrayLike, dirs: npt.ArrayLike, tmax: float = 1.0) -> I64:
     """(R,) index of the first triangle, in buffer order, hit with 0 < t < tmax; -1 for none.
 
-    That is the triangle an any-hit loop over the buffer stops at (trace.glsl with ACCEL_NONE).
+    That is the triangle an any-hit loop over the buffer stops at (accel_none.glsl trace).
     """
     v0, e1, e2 = _edges(triangles)
     o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
@@ -325,7 +325,7 @@ def first_hit(triangles: npt.ArrayLike, origins: npt.ArrayLike, dirs: npt.ArrayL
 def closest_hit(triangles: npt.ArrayLike, origins: npt.ArrayLike, dirs: npt.ArrayLike) -> tuple[F64, I64]:
     """(R,) closest t > 0 and its triangle index; inf and -1 where the ray hits nothing.
 
-    Ties keep the lower index, like trace.glsl's closest-hit loop (it needs t < current tmax).
+    Ties keep the lower index, like ranges.glsl's closest-hit loop (it needs t < current tmax).
     """
     v0, e1, e2 = _edges(triangles)
     o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
@@ -402,7 +402,7 @@ ORIGIN_ULPS = np.float32(256.0)  # origin.glsl
 
 def ulp_origin_fallback(max_coordinate: float) -> tuple[np.float32, np.float32]:
     """(absolute offset, threshold) of the ulp rule for a scene whose largest |coordinate| is
-    ``max_coordinate``, as native/passes.cpp set_ulp_origin derives frame.ray.y and .z."""
+    ``max_coordinate``, as native/scene.cpp set_ulp_origin derives frame.ray.y and .z."""
     threshold = np.maximum(np.float32(max_coordinate) / np.float32(32.0), np.finfo(np.float32).tiny)
     ulp = np.nextafter(threshold, np.float32(np.inf)) - threshold
     return ORIGIN_ULPS * ulp, threshold
@@ -517,7 +517,7 @@ def count_tests_spheres(
 ) -> int:
     """Ray-triangle tests of ACCEL_SPHERES with exact (float64) bounding-sphere culls.
 
-    trace.glsl walks the objects in order and tests every triangle of an object whose sphere the
+    accel_spheres.glsl trace walks the objects in order and tests every triangle of an object whose sphere the
     segment t in [0, 1] passes within, stopping at the first hit. Objects are contiguous in buffer
     order and spheres bound their triangles, so the hit it stops at is the ``first_blockers`` one.
     """

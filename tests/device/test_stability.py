@@ -1,4 +1,4 @@
-"""The stability suite (hybrid_vk/stability.py) at its --quick sizes, each case with its
+"""The stability suite (hybrid_vk/measure/stability.py) at its --quick sizes, each case with its
 thresholds, under the validation layer. A case's rows with a threshold must all pass; the
 assertions below also pin what each case must have measured, so a case that silently measures
 nothing fails too."""
