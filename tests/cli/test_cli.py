@@ -218,8 +218,8 @@ def test_bench_bvh_records_build_and_skips(tmp_path: Path, cli: Cli, renderer: R
     assert len(bvh) == 5
     for r in bvh:
         assert r["skips"] == "backfaces+enclosure+occluded" and float(r["bvh_build_ms"]) > 0
-        # The row reports the library's own figures for the same configuration (the default
-        # options and scene seed), in a process of its own.
+        # The row, from the CLI's own process, holds the library's figures for the same
+        # configuration (the default options and scene seed) made here in-process.
         scene = thesis_scene(int(r["step"]), seed=1)
         upload(renderer, scene)
         renderer.configure(frame_config(scene, 32, 24, accel="bvh"))
