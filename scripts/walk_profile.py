@@ -253,10 +253,10 @@ def main(argv: list[str] | None = None) -> int:
     blocked = np.ones(len(o), dtype=bool)
     blocked[cast] = walk["boxes_stopped"] >= 0
     per_pixel = blocked.reshape(-1, cfg.spp).sum(axis=1)
-    agree = float((np.rint(factor[surface] * cfg.spp) == per_pixel).mean())
+    differ = int((np.rint(factor[surface] * cfg.spp) != per_pixel).sum())
     print(
         f"tree: {stats.bvh_nodes} nodes on the device, {tree.nodes} here; pixels whose blocked count the "
-        f"replay matches: {agree:.5f}",
+        f"replay does not match: {differ} of {len(per_pixel)}",
         file=sys.stderr,
     )
     pixel_class = np.where(per_pixel == 0, "lit", np.where(per_pixel == cfg.spp, "shadowed", "penumbra"))
