@@ -218,6 +218,81 @@ def cache_rows(
     return rows
 
 
+ORDER_COLUMNS = ["device", "driver", "width", "height", "step", "spp", "light", "rays", "swapped_nodes",
+                 "interior_nodes", "box_tests_current_order_train", "box_tests_best_order_train",
+                 "box_tests_current_order_held_out", "box_tests_best_order_held_out", "commit",
+                 "date"]  # fmt: skip
+
+
+class FixedOrder:
+    """The best fixed child order of the threaded walk for a set of rays, exact for them. A walk's
+    box tests below an entry k that a ray tests are W(k) = 1 where the ray misses k or k is a leaf,
+    else 1 + W(first) + W(second) unless the first child blocked it. Whether a subtree blocks a ray
+    does not depend on any order, and a node's order changes no W below it, so choosing at each node
+    the order with the fewer tests in total, bottom-up, gives the fewest for the whole tree."""
+
+    def __init__(self, tree: Tree, o: F64, d: F64) -> None:
+        self.tree, self.o, self.d = tree, o, d
+        self.inv = 1.0 / np.where(np.abs(d) < 1e-30, np.copysign(1e-30, d), d)
+        self.lo = tree.entries[:, 0, :3].astype(np.float64)
+        self.hi = tree.entries[:, 1, :3].astype(np.float64)
+        self.swapped: dict[int, bool] = {}
+
+    def children(self, k: int) -> tuple[int, int]:
+        first = k + 1
+        ref1 = int(self.tree.bits[first, 0, 3])
+        second = self.tree.base + 2 * (first + 1) if ref1 & LEAF else ref1
+        return first, (second - self.tree.base) // 2
+
+    def walk(self, k: int, rays: I64, mode: str) -> tuple[I64, npt.NDArray[np.bool_]]:
+        """(W, blocked) of `rays`, which test entry k. mode: 'current' (the threading's order),
+        'best' (choose and keep each node's order) or 'kept' (the orders 'best' chose)."""
+        tests, blocked = np.ones(len(rays), np.int64), np.zeros(len(rays), dtype=bool)
+        ol, il = self.o[rays], self.inv[rays]
+        t0, t1 = (self.lo[k] - ol) * il, (self.hi[k] - ol) * il
+        near = np.maximum(np.minimum(t0, t1).max(axis=1), 0.0)
+        entered = np.flatnonzero(near <= np.minimum(np.maximum(t0, t1).min(axis=1), 1.0))
+        if not entered.size:
+            return tests, blocked
+        inside = rays[entered]
+        ref_k = int(self.tree.bits[k, 0, 3])
+        if ref_k & LEAF:
+            first, count = ref_k & ~LEAF, int(self.tree.bits[k, 1, 3])
+            hit = np.zeros(len(inside), dtype=bool)
+            for j in range(count):
+                tri = np.broadcast_to(self.tree.triangles[first + j], (len(inside), 3, 3))
+                hit |= segment_hits(self.o[inside], self.d[inside], tri)
+            blocked[entered] = hit
+            return tests, blocked
+        a, b = self.children(k)
+        wa, ba = self.walk(a, inside, mode)
+        wb, bb = self.walk(b, inside, mode)
+        as_is, swapped = wa + np.where(ba, 0, wb), wb + np.where(bb, 0, wa)
+        if mode == "best":
+            self.swapped[k] = bool(swapped.sum() < as_is.sum())
+        swap = mode != "current" and self.swapped.get(k, False)
+        tests[entered] += swapped if swap else as_is
+        blocked[entered] = ba | bb
+        return tests, blocked
+
+
+def order_row(tree: Tree, o: F64, d: F64, rays: int) -> dict[str, object]:
+    """Box tests a ray with the threading's order and with the best fixed order for `rays` rays
+    drawn at random (train), and both for as many others (held out). The walk recurses once a
+    level: the builder keeps the tree within HVK_BVH_STACK levels."""
+    pick = np.random.default_rng(1).permutation(len(o))
+    train, held_out = pick[:rays], pick[rays : 2 * rays]
+    best = FixedOrder(tree, o, d)
+    row: dict[str, object] = {"rays": len(train)}
+    for name, sample in (("train", train), ("held_out", held_out)):
+        row[f"box_tests_current_order_{name}"] = float(best.walk(0, sample, "current")[0].mean())
+        row[f"box_tests_best_order_{name}"] = float(
+            best.walk(0, sample, "best" if name == "train" else "kept")[0].mean()
+        )
+    row["swapped_nodes"], row["interior_nodes"] = sum(best.swapped.values()), len(best.swapped)
+    return row
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--step", type=int, default=10)
@@ -226,6 +301,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--light", type=float, nargs=3, help="the light's centre (default the scene's)")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--cache-out", type=Path, help="also the occluder caches' hit rates, as CSV")
+    p.add_argument("--order-out", type=Path, help="also the best fixed child order's box tests, as CSV")
+    p.add_argument("--order-rays", type=int, default=60000, help="rays it is chosen for, and as many held out")
     args = p.parse_args(argv)
     width, height = args.res
     scene = thesis_scene(args.step)
@@ -310,6 +387,14 @@ def main(argv: list[str] | None = None) -> int:
                 f"rays resolved, {row['box_tests_saved']:.3f} of box tests saved",
                 file=sys.stderr,
             )
+    if args.order_out is not None:
+        order = order_row(tree, o[cast], d[cast], args.order_rays)
+        write_csv([{**common, **order}], args.order_out, ORDER_COLUMNS)
+        print(f"box tests a ray, the threading's order against the best fixed order for {order['rays']} rays: "
+              f"{order['box_tests_current_order_train']:.2f} / {order['box_tests_best_order_train']:.2f} on them, "
+              f"{order['box_tests_current_order_held_out']:.2f} / {order['box_tests_best_order_held_out']:.2f} on "
+              f"as many others ({order['swapped_nodes']} of {order['interior_nodes']} nodes swapped)",
+              file=sys.stderr)  # fmt: skip
     for row in rows:
         print(f"{row['pixel_class']:>9} {row['outcome']:>9}: rays {row['ray_share']:.3f}, box tests "
               f"{row['box_test_share']:.3f}, {row['box_tests_per_ray']:.1f} a ray (to the end "
