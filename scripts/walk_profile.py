@@ -1,21 +1,13 @@
-"""Where the per-ray walks' box tests go: a host replay of the threaded any-hit walk
-(glsl/common/bvh.glsl bvh_thread_walk) over the tree the device gets, for the device frame's own
-shadow rays, split by the ray's outcome and its pixel's class.
-
-The device counts only totals (Renderer.count_shadow). This replay walks every ray in float64 over
-the same threaded entries (build_bvh and thread_bvh: the builder and threading the configuration
-uses), with the rays the float64 mirror rebuilds from the device's G-buffer (frame_segments), and
-a plain Moller-Trumbore test at the leaves in place of the watertight one, so a ray's outcome can
-differ from the device's on the rare ray that grazes an edge: the totals are checked against the
-device's count (walk box tests per ray) and printed side by side. For each ray it records
-  - the box tests and triangle tests of its walk, which stops at its first blocker;
-  - the box tests the same walk would take with no blocker (to the end of the tree);
-  - for a blocked ray, the fewest boxes any walk must test to reach a blocking leaf (the boxes on
-    the path from the root to the shallowest blocking leaf the ray enters);
-and writes, per pixel class (lit: no ray blocked; penumbra; shadowed: every ray blocked) and
-outcome, the share of rays and of box tests and the means. An unblocked ray's walk tests every box
-whose parent it enters, in any order and with any early exit, so only another tree or cheaper
-tests can make its walk cheaper.
+"""Where the per-ray walks' box tests go: the device frame's own shadow rays (the float64 mirror
+rebuilds them from its G-buffer, frame_segments) replayed on the host through the threaded walk
+(hybrid_vk/references/walk.py), split by the ray's outcome and its pixel's class (lit: no ray
+blocked; penumbra; shadowed: every ray blocked). The replay's totals are printed beside the
+device's count. Per class and outcome: the share of rays and of box tests, the box tests a ray to
+its first blocker, to the end of the tree, and the fewest any walk could take (the path to the
+shallowest blocking leaf). An unblocked ray's walk tests every box whose parent it enters, in any
+order and with any early exit, so only another tree or cheaper tests can make it cheaper.
+--cache-out: how many blocked rays occluder caches of other rays' blockers would answer.
+--order-out: the best fixed child order for a sample of the rays, and what it does on others.
 
     .venv/bin/python scripts/walk_profile.py --step 10 --res 640x480 --spp 3 --out results/walk-profile-step10.csv
 """
@@ -24,140 +16,26 @@ from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 
 from hybrid_vk.cli import resolution
+from hybrid_vk.constants import value
 from hybrid_vk.frame import frame_config, upload
-from hybrid_vk.native import Renderer, build_bvh, thread_bvh
+from hybrid_vk.native import Renderer
 from hybrid_vk.provenance import source_commit, utc_now
 from hybrid_vk.references import mirror as ref
+from hybrid_vk.references.walk import F64, I64, Tree, replay, segment_hits, threaded_tree
 from hybrid_vk.reports.tables import write_csv
-from hybrid_vk.scene import Scene, thesis_scene
-
-LEAF = 0x80000000
-F64 = npt.NDArray[np.float64]
-I64 = npt.NDArray[np.int64]
+from hybrid_vk.scene import thesis_scene
 
 COLUMNS = ["device", "driver", "width", "height", "step", "spp", "light", "pixel_class", "outcome", "rays",
            "ray_share", "box_test_share", "box_tests_per_ray", "triangle_tests_per_ray",
            "box_tests_unstopped_per_ray", "box_tests_lower_bound_per_ray", "device_walk_box_tests_per_ray",
            "replay_walk_box_tests_per_ray", "commit", "date"]  # fmt: skip
-
-
-@dataclass(frozen=True)
-class Tree:
-    entries: npt.NDArray[np.float32]  # (E, 2, 4), layouts.hpp BvhThreadEntry
-    bits: npt.NDArray[np.uint32]
-    nodes: int
-    base: int  # texel of entry 0
-    end: int  # the texel past the root's subtree
-    depth: I64  # (E,) boxes from the root's entry to this one, the root's 1
-    triangles: F64  # (T, 3, 3) in the leaves' order
-
-
-def threaded_tree(scene: Scene) -> Tree:
-    light = scene.light
-    tris = scene.triangles()[scene.enclosure_triangles :]
-    bvh = build_bvh(tris, sah="light", light=(*light.center, light.radius))
-    nodes, entries = thread_bvh(bvh.nodes, light.center)
-    bits = entries.view(np.uint32)
-    base = 4 * len(nodes)
-    # Depth of each entry in depth-first order: an interior entry's subtree runs to its skip texel.
-    depth = np.zeros(len(entries), dtype=np.int64)
-    open_ends: list[int] = []
-    for k in range(len(entries)):
-        t = base + 2 * k
-        while open_ends and t >= open_ends[-1]:
-            open_ends.pop()
-        depth[k] = len(open_ends) + 1
-        if not bits[k, 0, 3] & LEAF:
-            open_ends.append(int(bits[k, 0, 3]))
-    end = int(bits[0, 0, 3]) if not bits[0, 0, 3] & LEAF else base + 2
-    return Tree(entries, bits, len(nodes), base, end, depth, tris[bvh.order].astype(np.float64))
-
-
-def segment_hits(o: F64, d: F64, tri: F64) -> npt.NDArray[np.bool_]:
-    """Moller-Trumbore, per row: does o + t d, 0 < t < 1, cross triangle tri (R, 3, 3)?"""
-    return np.isfinite(segment_t(o, d, tri))
-
-
-def segment_t(o: F64, d: F64, tri: F64) -> F64:
-    """Moller-Trumbore, per row: the t in (0, 1) where o + t d crosses triangle tri, else inf."""
-    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    p = np.cross(d, e2)
-    det = np.einsum("ij,ij->i", e1, p)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / det
-        s = o - tri[:, 0]
-        u = np.einsum("ij,ij->i", s, p) * inv
-        q = np.cross(s, e1)
-        v = np.einsum("ij,ij->i", d, q) * inv
-        t = np.einsum("ij,ij->i", e2, q) * inv
-    crosses = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t < 1)
-    return np.where(crosses, t, np.inf)
-
-
-def replay(tree: Tree, o: F64, d: F64) -> dict[str, I64]:
-    """Every ray's threaded walk to the end of the tree, recording where its first blocker stopped it."""
-    n = len(o)
-    with np.errstate(divide="ignore"):
-        inv = 1.0 / np.where(np.abs(d) < 1e-30, np.copysign(1e-30, d), d)
-    t = np.full(n, tree.base, dtype=np.int64)
-    boxes, boxes_stopped = np.zeros(n, np.int64), np.full(n, -1, np.int64)
-    tri_tests = np.zeros(n, np.int64)
-    lower = np.full(n, -1, np.int64)
-    blocker = np.full(n, -1, np.int64)  # the triangle that stopped the walk
-    nearest, nearest_t = np.full(n, -1, np.int64), np.full(n, np.inf)  # the blocker nearest the origin
-    live = np.arange(n)
-    while live.size:
-        k = (t[live] - tree.base) // 2
-        lo, hi = tree.entries[k, 0, :3].astype(np.float64), tree.entries[k, 1, :3].astype(np.float64)
-        ol, il = o[live], inv[live]
-        t0, t1 = (lo - ol) * il, (hi - ol) * il
-        near = np.maximum(np.minimum(t0, t1).max(axis=1), 0.0)
-        far = np.minimum(np.maximum(t0, t1).min(axis=1), 1.0)
-        enter = near <= far
-        refs = tree.bits[k, 0, 3].astype(np.int64)
-        leaf = (refs & LEAF) != 0
-        boxes[live] += 1
-        at = np.flatnonzero(enter & leaf)
-        if at.size:
-            rays, first = live[at], refs[at] & ~LEAF
-            count = tree.bits[k[at], 1, 3].astype(np.int64)
-            unstopped = boxes_stopped[rays] < 0
-            tri_tests[rays[unstopped]] += count[unstopped]
-            hit = np.zeros(at.size, dtype=bool)
-            hit_tri = np.full(at.size, -1, np.int64)
-            for j in range(int(count.max())):
-                idx = np.flatnonzero(j < count)
-                t_hit = segment_t(o[rays[idx]], d[rays[idx]], tree.triangles[first[idx] + j])
-                closer = t_hit < nearest_t[rays[idx]]
-                nearest_t[rays[idx[closer]]] = t_hit[closer]
-                nearest[rays[idx[closer]]] = first[idx[closer]] + j
-                h = np.isfinite(t_hit) & ~hit[idx]
-                hit[idx[h]] = True
-                hit_tri[idx[h]] = first[idx[h]] + j
-            hit_rays = rays[hit]
-            new_stop = boxes_stopped[hit_rays] < 0
-            first_stop = hit_rays[new_stop]
-            boxes_stopped[first_stop] = boxes[first_stop]
-            blocker[first_stop] = hit_tri[hit][new_stop]
-            depth = tree.depth[k[at]][hit]
-            lower[hit_rays] = np.where(lower[hit_rays] < 0, depth, np.minimum(lower[hit_rays], depth))
-        t[live] = np.where(enter | leaf, t[live] + 2, refs)
-        live = live[t[live] < tree.end]
-    return {
-        "boxes_unstopped": boxes,
-        "boxes_stopped": boxes_stopped,
-        "triangle_tests": tri_tests,
-        "lower": lower,
-        "blocker": blocker,
-        "nearest": nearest,
-    }
 
 
 CACHE_COLUMNS = ["device", "driver", "width", "height", "step", "spp", "light", "cache", "blocker",
@@ -237,11 +115,12 @@ class FixedOrder:
         self.lo = tree.entries[:, 0, :3].astype(np.float64)
         self.hi = tree.entries[:, 1, :3].astype(np.float64)
         self.swapped: dict[int, bool] = {}
+        self.leaf_bit = value("HVK_BVH_LEAF_BIT")
 
     def children(self, k: int) -> tuple[int, int]:
         first = k + 1
         ref1 = int(self.tree.bits[first, 0, 3])
-        second = self.tree.base + 2 * (first + 1) if ref1 & LEAF else ref1
+        second = self.tree.base + 2 * (first + 1) if ref1 & self.leaf_bit else ref1
         return first, (second - self.tree.base) // 2
 
     def walk(self, k: int, rays: I64, mode: str) -> tuple[I64, npt.NDArray[np.bool_]]:
@@ -256,8 +135,8 @@ class FixedOrder:
             return tests, blocked
         inside = rays[entered]
         ref_k = int(self.tree.bits[k, 0, 3])
-        if ref_k & LEAF:
-            first, count = ref_k & ~LEAF, int(self.tree.bits[k, 1, 3])
+        if ref_k & self.leaf_bit:
+            first, count = ref_k & ~self.leaf_bit, int(self.tree.bits[k, 1, 3])
             hit = np.zeros(len(inside), dtype=bool)
             for j in range(count):
                 tri = np.broadcast_to(self.tree.triangles[first + j], (len(inside), 3, 3))

@@ -1,0 +1,145 @@
+"""A float64 replay of the threaded any-hit walk (glsl/common/bvh.glsl bvh_thread_walk) over the
+threaded entries a configuration makes (build_bvh, thread_bvh): for each ray, the box tests to its
+first blocker and to the end of the tree, its triangle tests, the blockers it meets, and the fewest
+boxes any walk must test to reach a blocking leaf. The slab test is the shader's, in float64 and
+without its outward scaling of the far distances; the leaves use a plain Moller-Trumbore test in
+place of the watertight one. So a ray that grazes a box or an edge may be counted differently from
+the device; the counting pass's walk box tests agree with it to a few parts in a million
+(tests/device/test_walk_replay.py, scripts/walk_profile.py)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from ..constants import value
+from ..native import build_bvh, thread_bvh
+from ..scene import Scene
+
+F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class Tree:
+    """The threaded entries as the device reads them, with each entry's depth and the triangles."""
+
+    entries: npt.NDArray[np.float32]  # (E, 2, 4), layouts.hpp BvhThreadEntry
+    bits: npt.NDArray[np.uint32]
+    nodes: int
+    base: int  # texel of entry 0
+    end: int  # the texel past the root's subtree
+    depth: I64  # (E,) boxes from the root's entry to this one, the root's 1
+    triangles: F64  # (T, 3, 3) in the leaves' order
+
+
+def threaded_tree(scene: Scene) -> Tree:
+    """The tree a configuration of `scene` walks with the default choices (bvh_sah = light)."""
+    leaf_bit = value("HVK_BVH_LEAF_BIT")
+    light = scene.light
+    tris = scene.triangles()[scene.enclosure_triangles :]
+    bvh = build_bvh(tris, sah="light", light=(*light.center, light.radius))
+    nodes, entries = thread_bvh(bvh.nodes, light.center)
+    bits = entries.view(np.uint32)
+    base = 4 * len(nodes)
+    # Depth of each entry in depth-first order: an interior entry's subtree runs to its skip texel.
+    depth = np.zeros(len(entries), dtype=np.int64)
+    open_ends: list[int] = []
+    for k in range(len(entries)):
+        t = base + 2 * k
+        while open_ends and t >= open_ends[-1]:
+            open_ends.pop()
+        depth[k] = len(open_ends) + 1
+        if not bits[k, 0, 3] & leaf_bit:
+            open_ends.append(int(bits[k, 0, 3]))
+    end = int(bits[0, 0, 3]) if not bits[0, 0, 3] & leaf_bit else base + 2
+    return Tree(entries, bits, len(nodes), base, end, depth, tris[bvh.order].astype(np.float64))
+
+
+def segment_hits(o: F64, d: F64, tri: F64) -> npt.NDArray[np.bool_]:
+    """Moller-Trumbore, per row: does o + t d, 0 < t < 1, cross triangle tri (R, 3, 3)?"""
+    return np.isfinite(segment_t(o, d, tri))
+
+
+def segment_t(o: F64, d: F64, tri: F64) -> F64:
+    """Moller-Trumbore, per row: the t in (0, 1) where o + t d crosses triangle tri, else inf."""
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    p = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / det
+        s = o - tri[:, 0]
+        u = np.einsum("ij,ij->i", s, p) * inv
+        q = np.cross(s, e1)
+        v = np.einsum("ij,ij->i", d, q) * inv
+        t = np.einsum("ij,ij->i", e2, q) * inv
+    crosses = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t < 1)
+    return np.where(crosses, t, np.inf)
+
+
+def replay(tree: Tree, o: F64, d: F64) -> dict[str, I64]:
+    """Every ray's threaded walk to the end of the tree, recording where its first blocker stopped it.
+    Rays o + t d, 0 < t < 1 (a shadow segment); per ray: boxes_unstopped (box tests to the end),
+    boxes_stopped (to the first blocker, -1 if none), triangle_tests (to the first blocker), lower
+    (the depth of the shallowest blocking leaf it enters, -1 if none), blocker (the triangle that
+    stopped it) and nearest (the blocker nearest its origin), triangles in the leaves' order."""
+    leaf_bit = value("HVK_BVH_LEAF_BIT")
+    n = len(o)
+    with np.errstate(divide="ignore"):
+        inv = 1.0 / np.where(np.abs(d) < 1e-30, np.copysign(1e-30, d), d)
+    t = np.full(n, tree.base, dtype=np.int64)
+    boxes, boxes_stopped = np.zeros(n, np.int64), np.full(n, -1, np.int64)
+    tri_tests = np.zeros(n, np.int64)
+    lower = np.full(n, -1, np.int64)
+    blocker = np.full(n, -1, np.int64)  # the triangle that stopped the walk
+    nearest, nearest_t = np.full(n, -1, np.int64), np.full(n, np.inf)  # the blocker nearest the origin
+    live = np.arange(n)
+    while live.size:
+        k = (t[live] - tree.base) // 2
+        lo, hi = tree.entries[k, 0, :3].astype(np.float64), tree.entries[k, 1, :3].astype(np.float64)
+        ol, il = o[live], inv[live]
+        t0, t1 = (lo - ol) * il, (hi - ol) * il
+        near = np.maximum(np.minimum(t0, t1).max(axis=1), 0.0)
+        far = np.minimum(np.maximum(t0, t1).min(axis=1), 1.0)
+        enter = near <= far
+        refs = tree.bits[k, 0, 3].astype(np.int64)
+        leaf = (refs & leaf_bit) != 0
+        boxes[live] += 1
+        at = np.flatnonzero(enter & leaf)
+        if at.size:
+            rays, first = live[at], refs[at] & ~leaf_bit
+            count = tree.bits[k[at], 1, 3].astype(np.int64)
+            unstopped = boxes_stopped[rays] < 0
+            hit = np.zeros(at.size, dtype=bool)
+            hit_tri = np.full(at.size, -1, np.int64)
+            for j in range(int(count.max())):
+                idx = np.flatnonzero(j < count)
+                t_hit = segment_t(o[rays[idx]], d[rays[idx]], tree.triangles[first[idx] + j])
+                closer = t_hit < nearest_t[rays[idx]]
+                nearest_t[rays[idx[closer]]] = t_hit[closer]
+                nearest[rays[idx[closer]]] = first[idx[closer]] + j
+                h = np.isfinite(t_hit) & ~hit[idx]
+                hit[idx[h]] = True
+                hit_tri[idx[h]] = first[idx[h]] + j
+            # The device's leaf loop stops at its first hit: the triangles up to it are tested.
+            tested = np.where(hit, hit_tri - first + 1, count)
+            tri_tests[rays[unstopped]] += tested[unstopped]
+            hit_rays = rays[hit]
+            new_stop = boxes_stopped[hit_rays] < 0
+            first_stop = hit_rays[new_stop]
+            boxes_stopped[first_stop] = boxes[first_stop]
+            blocker[first_stop] = hit_tri[hit][new_stop]
+            depth = tree.depth[k[at]][hit]
+            lower[hit_rays] = np.where(lower[hit_rays] < 0, depth, np.minimum(lower[hit_rays], depth))
+        t[live] = np.where(enter | leaf, t[live] + 2, refs)
+        live = live[t[live] < tree.end]
+    return {
+        "boxes_unstopped": boxes,
+        "boxes_stopped": boxes_stopped,
+        "triangle_tests": tri_tests,
+        "lower": lower,
+        "blocker": blocker,
+        "nearest": nearest,
+    }

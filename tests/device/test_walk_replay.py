@@ -1,0 +1,51 @@
+"""The counting pass's per-ray walk totals against an independent host replay of the threaded walk
+(hybrid_vk/references/walk.py): the same tree, the rays the float64 mirror rebuilds from the
+device's G-buffer, the box tests and triangle tests of every walk summed, and every pixel's blocked
+count. The replay's slab test runs in float64 without the shader's outward scaling and its leaves
+use Moller-Trumbore, so a ray that grazes a box or an edge within float32 rounding may count
+differently. Measured: the box tests equal in every case here, the triangle tests equal but for 6
+of 136 697 (step 5, sobol); 2 box tests in 22.9 million at step 10, 640x480 (docs/results.md,
+"Where the walks' box tests go")."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hybrid_vk.frame import frame_config, upload
+from hybrid_vk.native import Renderer
+from hybrid_vk.references import mirror as ref
+from hybrid_vk.references.walk import replay, threaded_tree
+from hybrid_vk.scene import thesis_scene
+
+TOLERANCE = 5e-4  # of the totals: about 10 times the largest difference measured (4.4e-5)
+
+
+@pytest.mark.parametrize(("step", "sampler", "spp"), [(3, "cone", 3), (5, "cone", 3), (7, "cone", 3), (5, "sobol", 8)])
+def test_walk_counts_equal_a_host_replay(renderer: Renderer, step: int, sampler: str, spp: int) -> None:
+    scene = thesis_scene(step)
+    upload(renderer, scene)
+    cfg = frame_config(scene, 96, 72, spp=spp, sampler=sampler, accel="bvh", traversal="ray")
+    renderer.configure(cfg)
+    renderer.render(1)
+    position, normal = renderer.read_gbuffer()
+    factor = renderer.read_shadow()
+    counts = renderer.count_shadow()
+    assert renderer.scene_stats().bvh_nodes == threaded_tree(scene).nodes
+
+    surface, origins, targets, behind = ref.frame_segments(cfg, position, normal, max_coordinate=scene.max_coordinate())
+    o = np.repeat(origins, spp, axis=0)
+    d = (targets - origins[:, None, :]).reshape(-1, 3)
+    cast = ~behind.reshape(-1)  # a light point behind the receiver is blocked without a walk
+    walk = replay(threaded_tree(scene), o[cast], d[cast])
+    stopped = walk["boxes_stopped"] >= 0
+    boxes = np.where(stopped, walk["boxes_stopped"], walk["boxes_unstopped"])
+
+    assert counts.walk_box_tests == counts.box_tests  # per-ray traversal: every box test is a walk's
+    assert counts.walk_box_tests == pytest.approx(int(boxes.sum()), rel=TOLERANCE)
+    assert counts.triangle_tests == pytest.approx(int(walk["triangle_tests"].sum()), rel=TOLERANCE)
+    assert 0 < stopped.mean() < 1  # some rays blocked, some not: both kinds of walk are compared
+    blocked = np.ones(len(o), dtype=bool)
+    blocked[cast] = stopped
+    differ = np.rint(factor[surface] * spp) != blocked.reshape(-1, spp).sum(axis=1)
+    assert differ.sum() <= max(1, int(1e-3 * differ.size)), f"{int(differ.sum())} pixels' blocked counts differ"
