@@ -4,8 +4,8 @@ first blocker and to the end of the tree, its triangle tests, the blockers it me
 boxes any walk must test to reach a blocking leaf. The slab test is the shader's, in float64 and
 without its outward scaling of the far distances; the leaves use a plain Moller-Trumbore test in
 place of the watertight one. So a ray that grazes a box or an edge may be counted differently from
-the device; the counting pass's walk box tests agree with it to a few parts in a million
-(tests/device/test_walk_replay.py, scripts/walk_profile.py)."""
+the device; the counting pass's box and triangle tests have agreed with it to 5e-5 in every run
+measured (tests/device/test_walk_replay.py, scripts/walk_profile.py)."""
 
 from __future__ import annotations
 
