@@ -7,7 +7,7 @@ its first blocker, to the end of the tree, and the fewest any walk could take (t
 shallowest blocking leaf). An unblocked ray's walk tests every box whose parent it enters, in any
 order and with any early exit, so only another tree or cheaper tests can make it cheaper.
 --cache-out: how many blocked rays occluder caches of other rays' blockers would answer.
---order-out: the best fixed child order for a sample of the rays, and what it does on others.
+--order-out: a fixed child order fitted to a sample of the rays, and what it does on others.
 
     .venv/bin/python scripts/walk_profile.py --step 10 --res 640x480 --spp 3 --out results/walk-profile-step10.csv
 """
@@ -97,17 +97,19 @@ def cache_rows(
 
 
 ORDER_COLUMNS = ["device", "driver", "width", "height", "step", "spp", "light", "rays", "swapped_nodes",
-                 "interior_nodes", "box_tests_current_order_train", "box_tests_best_order_train",
-                 "box_tests_current_order_held_out", "box_tests_best_order_held_out", "commit",
+                 "interior_nodes", "box_tests_current_order_train", "box_tests_fitted_order_train",
+                 "box_tests_current_order_held_out", "box_tests_fitted_order_held_out", "commit",
                  "date"]  # fmt: skip
 
 
-class FixedOrder:
-    """The best fixed child order of the threaded walk for a set of rays, exact for them. A walk's
-    box tests below an entry k that a ray tests are W(k) = 1 where the ray misses k or k is a leaf,
-    else 1 + W(first) + W(second) unless the first child blocked it. Whether a subtree blocks a ray
-    does not depend on any order, and a node's order changes no W below it, so choosing at each node
-    the order with the fewer tests in total, bottom-up, gives the fewest for the whole tree."""
+class FittedOrder:
+    """A fixed child order of the threaded walk fitted to a set of rays, node by node, bottom-up. A
+    walk's box tests below an entry k that a ray tests are W(k) = 1 where the ray misses k or k is a
+    leaf, else 1 + W(first) + W(second) unless the first child blocked it; whether a subtree blocks a
+    ray depends on no order. Each node takes the order with the fewer tests in total for the rays
+    that enter it, given the orders fitted below. (Not the best of all fixed orders: a node's second
+    child is tested only by the rays its first did not block, so the orders below were fitted to
+    more rays than some of them meet.)"""
 
     def __init__(self, tree: Tree, o: F64, d: F64) -> None:
         self.tree, self.o, self.d = tree, o, d
@@ -125,7 +127,7 @@ class FixedOrder:
 
     def walk(self, k: int, rays: I64, mode: str) -> tuple[I64, npt.NDArray[np.bool_]]:
         """(W, blocked) of `rays`, which test entry k. mode: 'current' (the threading's order),
-        'best' (choose and keep each node's order) or 'kept' (the orders 'best' chose)."""
+        'fit' (choose and keep each node's order) or 'kept' (the orders 'fit' chose)."""
         tests, blocked = np.ones(len(rays), np.int64), np.zeros(len(rays), dtype=bool)
         ol, il = self.o[rays], self.inv[rays]
         t0, t1 = (self.lo[k] - ol) * il, (self.hi[k] - ol) * il
@@ -147,7 +149,7 @@ class FixedOrder:
         wa, ba = self.walk(a, inside, mode)
         wb, bb = self.walk(b, inside, mode)
         as_is, swapped = wa + np.where(ba, 0, wb), wb + np.where(bb, 0, wa)
-        if mode == "best":
+        if mode == "fit":
             self.swapped[k] = bool(swapped.sum() < as_is.sum())
         swap = mode != "current" and self.swapped.get(k, False)
         tests[entered] += swapped if swap else as_is
@@ -156,19 +158,19 @@ class FixedOrder:
 
 
 def order_row(tree: Tree, o: F64, d: F64, rays: int) -> dict[str, object]:
-    """Box tests a ray with the threading's order and with the best fixed order for `rays` rays
+    """Box tests a ray with the threading's order and with the order fitted to `rays` rays
     drawn at random (train), and both for as many others (held out). The walk recurses once a
     level: the builder keeps the tree within HVK_BVH_STACK levels."""
     pick = np.random.default_rng(1).permutation(len(o))
     train, held_out = pick[:rays], pick[rays : 2 * rays]
-    best = FixedOrder(tree, o, d)
+    fitted = FittedOrder(tree, o, d)
     row: dict[str, object] = {"rays": len(train)}
     for name, sample in (("train", train), ("held_out", held_out)):
-        row[f"box_tests_current_order_{name}"] = float(best.walk(0, sample, "current")[0].mean())
-        row[f"box_tests_best_order_{name}"] = float(
-            best.walk(0, sample, "best" if name == "train" else "kept")[0].mean()
+        row[f"box_tests_current_order_{name}"] = float(fitted.walk(0, sample, "current")[0].mean())
+        row[f"box_tests_fitted_order_{name}"] = float(
+            fitted.walk(0, sample, "fit" if name == "train" else "kept")[0].mean()
         )
-    row["swapped_nodes"], row["interior_nodes"] = sum(best.swapped.values()), len(best.swapped)
+    row["swapped_nodes"], row["interior_nodes"] = sum(fitted.swapped.values()), len(fitted.swapped)
     return row
 
 
@@ -180,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--light", type=float, nargs=3, help="the light's centre (default the scene's)")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--cache-out", type=Path, help="also the occluder caches' hit rates, as CSV")
-    p.add_argument("--order-out", type=Path, help="also the best fixed child order's box tests, as CSV")
+    p.add_argument("--order-out", type=Path, help="also the box tests of a child order fitted to the rays, as CSV")
     p.add_argument("--order-rays", type=int, default=60000, help="rays it is chosen for, and as many held out")
     args = p.parse_args(argv)
     width, height = args.res
@@ -269,9 +271,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.order_out is not None:
         order = order_row(tree, o[cast], d[cast], args.order_rays)
         write_csv([{**common, **order}], args.order_out, ORDER_COLUMNS)
-        print(f"box tests a ray, the threading's order against the best fixed order for {order['rays']} rays: "
-              f"{order['box_tests_current_order_train']:.2f} / {order['box_tests_best_order_train']:.2f} on them, "
-              f"{order['box_tests_current_order_held_out']:.2f} / {order['box_tests_best_order_held_out']:.2f} on "
+        print(f"box tests a ray, the threading's order against one fitted to {order['rays']} rays: "
+              f"{order['box_tests_current_order_train']:.2f} / {order['box_tests_fitted_order_train']:.2f} on them, "
+              f"{order['box_tests_current_order_held_out']:.2f} / {order['box_tests_fitted_order_held_out']:.2f} on "
               f"as many others ({order['swapped_nodes']} of {order['interior_nodes']} nodes swapped)",
               file=sys.stderr)  # fmt: skip
     for row in rows:
