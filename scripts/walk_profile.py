@@ -27,8 +27,17 @@ from hybrid_vk.constants import value
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.native import Renderer
 from hybrid_vk.provenance import source_commit, utc_now
-from hybrid_vk.references import mirror as ref
-from hybrid_vk.references.walk import F64, I64, Tree, replay, segment_hits, threaded_tree
+from hybrid_vk.references.walk import (
+    F64,
+    I64,
+    Tree,
+    enters,
+    frame_rays,
+    replay,
+    segment_hits,
+    slab_inverse,
+    threaded_tree,
+)
 from hybrid_vk.reports.tables import write_csv
 from hybrid_vk.scene import thesis_scene
 
@@ -113,7 +122,7 @@ class FittedOrder:
 
     def __init__(self, tree: Tree, o: F64, d: F64) -> None:
         self.tree, self.o, self.d = tree, o, d
-        self.inv = 1.0 / np.where(np.abs(d) < 1e-30, np.copysign(1e-30, d), d)
+        self.inv = slab_inverse(d)
         self.lo = tree.entries[:, 0, :3].astype(np.float64)
         self.hi = tree.entries[:, 1, :3].astype(np.float64)
         self.swapped: dict[int, bool] = {}
@@ -129,10 +138,7 @@ class FittedOrder:
         """(W, blocked) of `rays`, which test entry k. mode: 'current' (the threading's order),
         'fit' (choose and keep each node's order) or 'kept' (the orders 'fit' chose)."""
         tests, blocked = np.ones(len(rays), np.int64), np.zeros(len(rays), dtype=bool)
-        ol, il = self.o[rays], self.inv[rays]
-        t0, t1 = (self.lo[k] - ol) * il, (self.hi[k] - ol) * il
-        near = np.maximum(np.minimum(t0, t1).max(axis=1), 0.0)
-        entered = np.flatnonzero(near <= np.minimum(np.maximum(t0, t1).min(axis=1), 1.0))
+        entered = np.flatnonzero(enters(self.lo[k], self.hi[k], self.o[rays], self.inv[rays]))
         if not entered.size:
             return tests, blocked
         inside = rays[entered]
@@ -199,18 +205,14 @@ def main(argv: list[str] | None = None) -> int:
         factor = r.read_shadow()
         counts = r.count_shadow()
         stats = r.scene_stats()
-    surface, origins, targets, behind = ref.frame_segments(cfg, position, normal, max_coordinate=scene.max_coordinate())
-    o = np.repeat(origins, cfg.spp, axis=0)
-    d = (targets - origins[:, None, :]).reshape(-1, 3)
-    cast = ~behind.reshape(-1)  # a ray behind its receiver is blocked without a walk
+    rays = frame_rays(cfg, scene, position, normal)
+    surface, origins, targets, o, d, cast = rays.surface, rays.origins, rays.targets, rays.o, rays.d, rays.cast
     # rays_cast counts a pixel's rays behind its receiver too, which walk nothing.
     device_per_ray = counts.walk_box_tests / max(int(cast.sum()), 1)
     tree = threaded_tree(scene)
     print(f"replaying {int(cast.sum())} rays over {len(tree.entries)} entries", file=sys.stderr)
     walk = replay(tree, o[cast], d[cast])
-    blocked = np.ones(len(o), dtype=bool)
-    blocked[cast] = walk["boxes_stopped"] >= 0
-    per_pixel = blocked.reshape(-1, cfg.spp).sum(axis=1)
+    per_pixel = rays.blocked_counts(walk["boxes_stopped"] >= 0)
     differ = int((np.rint(factor[surface] * cfg.spp) != per_pixel).sum())
     print(
         f"tree: {stats.bvh_nodes} nodes on the device, {tree.nodes} here; pixels whose blocked count the "
@@ -220,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
     pixel_class = np.where(per_pixel == 0, "lit", np.where(per_pixel == cfg.spp, "shadowed", "penumbra"))
     ray_class = np.repeat(pixel_class, cfg.spp)[cast]
     outcome = np.where(walk["boxes_stopped"] >= 0, "blocked", "unblocked")
-    boxes = np.where(walk["boxes_stopped"] >= 0, walk["boxes_stopped"], walk["boxes_unstopped"])
+    boxes = walk["boxes"]
     replay_per_ray = float(boxes.mean())
     print(
         f"walk box tests per ray: device {device_per_ray:.3f}, replay {replay_per_ray:.3f} (totals "

@@ -15,11 +15,13 @@ import numpy as np
 import numpy.typing as npt
 
 from ..constants import value
-from ..native import build_bvh, thread_bvh
+from ..native import FrameConfig, build_bvh, thread_bvh
 from ..scene import Scene
+from .mirror import frame_segments
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
+Bool = npt.NDArray[np.bool_]
 
 
 @dataclass(frozen=True)
@@ -58,6 +60,48 @@ def threaded_tree(scene: Scene) -> Tree:
     return Tree(entries, bits, len(nodes), base, end, depth, tris[bvh.order].astype(np.float64))
 
 
+@dataclass(frozen=True)
+class FrameRays:
+    """A device frame's shadow segments o + t d, 0 < t < 1, one row per surface pixel and sample,
+    rebuilt by the float64 mirror from the frame's G-buffer (frame_segments)."""
+
+    surface: Bool  # (H, W)
+    origins: F64  # (P, 3)
+    targets: F64  # (P, S, 3)
+    o: F64  # (P S, 3)
+    d: F64  # (P S, 3)
+    cast: Bool  # (P S,): walked; a light point behind its receiver is blocked without a walk
+
+    def blocked_counts(self, stopped: Bool) -> I64:
+        """(P,) each pixel's blocked rays, as the device counts them, from whether each cast ray's
+        walk stopped at a blocker."""
+        blocked = np.ones(len(self.o), dtype=bool)
+        blocked[self.cast] = stopped
+        counts: I64 = blocked.reshape(len(self.origins), -1).sum(axis=1)
+        return counts
+
+
+def frame_rays(cfg: FrameConfig, scene: Scene, position: npt.ArrayLike, normal: npt.ArrayLike) -> FrameRays:
+    surface, origins, targets, behind = frame_segments(cfg, position, normal, max_coordinate=scene.max_coordinate())
+    o = np.repeat(origins, cfg.spp, axis=0)
+    d = (targets - origins[:, None, :]).reshape(-1, 3)
+    return FrameRays(surface, origins, targets, o, d, ~behind.reshape(-1))
+
+
+def slab_inverse(d: F64) -> F64:
+    """1 / d, a zero component replaced by a tiny one of its sign (bvh.glsl slab_inverse)."""
+    return 1.0 / np.where(np.abs(d) < 1e-30, np.copysign(1e-30, d), d)
+
+
+def enters(lo: F64, hi: F64, o: F64, inv_d: F64) -> Bool:
+    """Per row: does the segment o + t d, t in [0, 1], meet the box [lo, hi] (bvh.glsl box_entry,
+    in float64, without its outward scaling of the far distances)?"""
+    t0, t1 = (lo - o) * inv_d, (hi - o) * inv_d
+    near = np.maximum(np.minimum(t0, t1).max(axis=1), 0.0)
+    entered: Bool = near <= np.minimum(np.maximum(t0, t1).min(axis=1), 1.0)
+    return entered
+
+
 def segment_hits(o: F64, d: F64, tri: F64) -> npt.NDArray[np.bool_]:
     """Moller-Trumbore, per row: does o + t d, 0 < t < 1, cross triangle tri (R, 3, 3)?"""
     return np.isfinite(segment_t(o, d, tri))
@@ -81,14 +125,14 @@ def segment_t(o: F64, d: F64, tri: F64) -> F64:
 
 def replay(tree: Tree, o: F64, d: F64) -> dict[str, I64]:
     """Every ray's threaded walk to the end of the tree, recording where its first blocker stopped it.
-    Rays o + t d, 0 < t < 1 (a shadow segment); per ray: boxes_unstopped (box tests to the end),
+    Rays o + t d, 0 < t < 1 (a shadow segment); per ray: boxes (box tests of the walk, which stops
+    at the first blocker), boxes_unstopped (box tests to the end),
     boxes_stopped (to the first blocker, -1 if none), triangle_tests (to the first blocker), lower
     (the depth of the shallowest blocking leaf it enters, -1 if none), blocker (the triangle that
     stopped it) and nearest (the blocker nearest its origin), triangles in the leaves' order."""
     leaf_bit = value("HVK_BVH_LEAF_BIT")
     n = len(o)
-    with np.errstate(divide="ignore"):
-        inv = 1.0 / np.where(np.abs(d) < 1e-30, np.copysign(1e-30, d), d)
+    inv = slab_inverse(d)
     t = np.full(n, tree.base, dtype=np.int64)
     boxes, boxes_stopped = np.zeros(n, np.int64), np.full(n, -1, np.int64)
     tri_tests = np.zeros(n, np.int64)
@@ -99,11 +143,7 @@ def replay(tree: Tree, o: F64, d: F64) -> dict[str, I64]:
     while live.size:
         k = (t[live] - tree.base) // 2
         lo, hi = tree.entries[k, 0, :3].astype(np.float64), tree.entries[k, 1, :3].astype(np.float64)
-        ol, il = o[live], inv[live]
-        t0, t1 = (lo - ol) * il, (hi - ol) * il
-        near = np.maximum(np.minimum(t0, t1).max(axis=1), 0.0)
-        far = np.minimum(np.maximum(t0, t1).min(axis=1), 1.0)
-        enter = near <= far
+        enter = enters(lo, hi, o[live], inv[live])
         refs = tree.bits[k, 0, 3].astype(np.int64)
         leaf = (refs & leaf_bit) != 0
         boxes[live] += 1
@@ -136,6 +176,7 @@ def replay(tree: Tree, o: F64, d: F64) -> dict[str, I64]:
         t[live] = np.where(enter | leaf, t[live] + 2, refs)
         live = live[t[live] < tree.end]
     return {
+        "boxes": np.where(boxes_stopped >= 0, boxes_stopped, boxes),  # the walk's, as the device runs it
         "boxes_unstopped": boxes,
         "boxes_stopped": boxes_stopped,
         "triangle_tests": tri_tests,

@@ -14,8 +14,7 @@ import pytest
 
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.native import Renderer
-from hybrid_vk.references import mirror as ref
-from hybrid_vk.references.walk import replay, threaded_tree
+from hybrid_vk.references.walk import frame_rays, replay, threaded_tree
 from hybrid_vk.scene import thesis_scene
 
 TOLERANCE = 5e-4  # of the totals: about 10 times the largest difference measured (4.4e-5)
@@ -31,21 +30,16 @@ def test_walk_counts_equal_a_host_replay(renderer: Renderer, step: int, sampler:
     position, normal = renderer.read_gbuffer()
     factor = renderer.read_shadow()
     counts = renderer.count_shadow()
-    assert renderer.scene_stats().bvh_nodes == threaded_tree(scene).nodes
+    tree = threaded_tree(scene)
+    assert renderer.scene_stats().bvh_nodes == tree.nodes
 
-    surface, origins, targets, behind = ref.frame_segments(cfg, position, normal, max_coordinate=scene.max_coordinate())
-    o = np.repeat(origins, spp, axis=0)
-    d = (targets - origins[:, None, :]).reshape(-1, 3)
-    cast = ~behind.reshape(-1)  # a light point behind the receiver is blocked without a walk
-    walk = replay(threaded_tree(scene), o[cast], d[cast])
+    rays = frame_rays(cfg, scene, position, normal)
+    walk = replay(tree, rays.o[rays.cast], rays.d[rays.cast])
     stopped = walk["boxes_stopped"] >= 0
-    boxes = np.where(stopped, walk["boxes_stopped"], walk["boxes_unstopped"])
 
     assert counts.walk_box_tests == counts.box_tests  # per-ray traversal: every box test is a walk's
-    assert counts.walk_box_tests == pytest.approx(int(boxes.sum()), rel=TOLERANCE)
+    assert counts.walk_box_tests == pytest.approx(int(walk["boxes"].sum()), rel=TOLERANCE)
     assert counts.triangle_tests == pytest.approx(int(walk["triangle_tests"].sum()), rel=TOLERANCE)
     assert 0 < stopped.mean() < 1  # some rays blocked, some not: both kinds of walk are compared
-    blocked = np.ones(len(o), dtype=bool)
-    blocked[cast] = stopped
-    differ = np.rint(factor[surface] * spp) != blocked.reshape(-1, spp).sum(axis=1)
+    differ = np.rint(factor[rays.surface] * spp) != rays.blocked_counts(stopped)
     assert differ.sum() <= max(1, int(1e-3 * differ.size)), f"{int(differ.sum())} pixels' blocked counts differ"
