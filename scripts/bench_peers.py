@@ -5,8 +5,9 @@ For each step of the thesis scene it renders our frame (accel bvh; --skips as in
 default auto: enclosure + horizon), reads the G-buffer back and rebuilds from it the exact shadow
 segments shadow.comp casts (reference.shadow_segments). Each peer then traces those segments as
 occlusion queries, and the camera's primary rays (reference.camera_rays) as closest-hit queries.
-Timed runs are interleaved round by round (ours, then each peer), so drift in machine load hits
-every tool alike; each figure is a median over --reps rounds after --warmup rounds.
+Every step is set up first, each in renderers of its own; the timed runs are then interleaved round
+by round (in a round every step, and in a step ours, then each peer), so drift in machine load hits
+every tool and every step alike; each figure is a median over --reps rounds after --warmup rounds.
 
   shadow Mrays/s = surface pixels x spp / shadow time (effective rays per second; rays our horizon
                    skip answers without casting count, as in `hybridvk bench`)
@@ -14,6 +15,8 @@ every tool alike; each figure is a median over --reps rounds after --warmup roun
                    a peer: 1000 / (closest-hit primary rays for every pixel + the shadow rays),
                    with no shading, no ray generation and no G-buffer: a peer's lower bound.
   build_ms       = ours: the BVH build; a peer: triangles in numpy to a scene ready to trace.
+  fps_vs_base_step = a tool's FPS over its own at --base-step (default 5): FPS(10)/FPS(5) in the
+                   step-10 row, measured in the same interleaved rounds.
 
 Answers are cross-checked on the same rays: every pixel's shadow factor from a peer's flags
 against our shadow image, each peer's flags and our factors against the float64 reference
@@ -29,7 +32,6 @@ Peers need the optional extra (pip install '.[peers]'); a missing one is a one-l
 from __future__ import annotations
 
 import argparse
-import gc
 import os
 import sys
 import time
@@ -43,17 +45,25 @@ from hybrid_vk.cli import _open_renderer, _validation_clean, resolution
 from hybrid_vk.flags import UsageError, choices, int_in, skips
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.measure import peers
-from hybrid_vk.native import HVK_ERROR_INVALID_ARGUMENT, HVK_ERROR_UNSUPPORTED, NativeError, Renderer
+from hybrid_vk.native import (
+    HVK_ERROR_INVALID_ARGUMENT,
+    HVK_ERROR_UNSUPPORTED,
+    FrameConfig,
+    NativeError,
+    Renderer,
+    SceneStats,
+    TestCounts,
+)
 from hybrid_vk.provenance import source_commit, utc_now
 from hybrid_vk.references.mirror import UNBLOCKED, camera_rays, frame_segments, shadow_first_blockers
 from hybrid_vk.reports.tables import format_table, write_csv
-from hybrid_vk.scene import MAX_STEP, SceneError, thesis_scene
+from hybrid_vk.scene import MAX_STEP, Scene, SceneError, thesis_scene
 
 COLUMNS = [
     "device", "driver", "tool", "version", "threads", "cores_busy", "width", "height", "step", "triangles", "spp",
     "seed", "surface_pixels", "shadow_rays", "rays_cast", "primary_rays", "build_ms", "first_query_ms",
     "shadow_ms", "shadow_ms_min", "shadow_ms_max", "mrays_per_s", "primary_ms", "frame_ms", "fps",
-    "mrays_vs_ours", "fps_vs_ours", "check_pixels", "segments_vs_reference", "pixels_vs_reference",
+    "mrays_vs_ours", "fps_vs_ours", "fps_vs_base_step", "check_pixels", "segments_vs_reference", "pixels_vs_reference",
     "pixels_vs_ours", "primary_vs_gbuffer", "reps", "warmup", "heap", "commit", "date",
 ]  # fmt: skip
 
@@ -83,6 +93,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap.add_argument("--ours", type=choices(["bvh", "rayquery"], "--ours"), default=["bvh", "rayquery"],
                     help="our accel modes, each in its own renderer (default bvh,rayquery; rayquery only "
                     "where the device has ray queries)")  # fmt: skip
+    ap.add_argument(
+        "--base-step",
+        type=int_in(1, MAX_STEP, "--base-step"),
+        default=5,
+        help="the step each tool's FPS is divided by (fps_vs_base_step; empty if not run)",
+    )
     ap.add_argument("--reps", type=int_in(1, 1000, "--reps"), default=5, help="timed rounds (median)")
     ap.add_argument("--warmup", type=int_in(0, 100, "--warmup"), default=1, help="untimed rounds first")
     ap.add_argument("--threads", type=int_in(1, 1024, "--threads"), default=len(os.sched_getaffinity(0)),
@@ -130,28 +146,51 @@ def _median(v: list[float]) -> float:
     return float(np.median(v)) if v else float("nan")
 
 
-def run_step(
-    r: Renderer, others: dict[str, Renderer], step: int, args: argparse.Namespace, stamp: dict[str, str]
-) -> list[dict[str, object]]:
-    """One step: ours (r, accel bvh; and each of `others`, keyed by its accel mode) and the peers,
-    timed round by round on the same rays."""
+@dataclass
+class StepRun:
+    """One step, set up: our renderers (tool name -> renderer, accel bvh first) configured on its
+    scene, the rays every tool traces, the peers' queries, and each tool's timings so far."""
+
+    step: int
+    scene: Scene
+    cfg: FrameConfig
+    ours: dict[str, Renderer]
+    first_frame_ms: dict[str, float]
+    position: np.ndarray
+    ours_shadow: np.ndarray
+    counts: TestCounts
+    stats: SceneStats
+    applied: list[str]
+    surface: np.ndarray
+    origins: np.ndarray
+    targets: np.ndarray
+    behind: np.ndarray
+    shadow_rays: peers.Rays
+    primary: peers.Rays
+    tracers: list[peers.Tracer]
+    queries: dict[str, tuple[peers.Query, peers.Query]]
+    first_ms: dict[str, float]
+    answers: dict[str, tuple[object, object]]
+    times: dict[str, Times]
+
+
+def prepare_step(ours: dict[str, Renderer], step: int, args: argparse.Namespace) -> StepRun:
+    """One step set up and warmed: ours (keyed by tool name, "hybridvk" the bvh renderer, each
+    other "hybridvk <mode>") and the peers, on the same rays."""
     width, height = args.res
     scene = thesis_scene(step, args.seed)
-    tris = scene.triangles()
-    upload(r, scene)
+    first_frame_ms: dict[str, float] = {}
     cfg = frame_config(scene, width, height, spp=args.spp, accel="bvh", seed=args.seed, skips=args.skips)
-    r.configure(cfg)
-    first_frame_ms = float(r.render(1).wall_ms[0])  # includes lavapipe's JIT
-    if args.warmup:
-        r.render(args.warmup)
-    other_first: dict[str, float] = {}
-    for mode, other in others.items():
-        upload(other, scene)
-        # the mode's own defaults (bvh's bundle traversal is not the driver's)
-        other.configure(frame_config(scene, width, height, spp=args.spp, accel=mode, seed=args.seed, skips=args.skips))
-        other_first[mode] = float(other.render(1).wall_ms[0])
+    for name, renderer in ours.items():
+        upload(renderer, scene)
+        mode = name.removeprefix("hybridvk").strip() or "bvh"
+        # each mode with its own defaults (bvh's bundle traversal is not the driver's)
+        renderer.configure(cfg if mode == "bvh" else frame_config(scene, width, height, spp=args.spp, accel=mode,
+                                                                  seed=args.seed, skips=args.skips))  # fmt: skip
+        first_frame_ms[name] = float(renderer.render(1).wall_ms[0])  # includes lavapipe's JIT
         if args.warmup:
-            other.render(args.warmup)
+            renderer.render(args.warmup)
+    r = ours["hybridvk"]
     position, normal = r.read_gbuffer()
     ours_shadow = r.read_shadow()
     counts = r.count_tests()
@@ -183,49 +222,61 @@ def run_step(
             hit.run()
         tracers.append(tracer)
         queries[name] = (occ, hit)
+    times = {name: Times() for name in [*ours, *args.peers]}
+    return StepRun(step, scene, cfg, ours, first_frame_ms, position, ours_shadow, counts, stats, applied, surface,
+                   origins, targets, behind, shadow_rays, primary, tracers, queries, first_ms, answers,
+                   times)  # fmt: skip
 
-    ours_tools = {"hybridvk": r, **{f"hybridvk {mode}": other for mode, other in others.items()}}
-    times = {name: Times() for name in [*ours_tools, *args.peers]}
-    for _ in range(args.reps):  # interleaved: load drift hits every tool alike
-        for name, renderer in ours_tools.items():
-            c0 = time.process_time()
-            t = renderer.render(1)
-            times[name].cores.append((time.process_time() - c0) / (float(t.wall_ms[0]) * 1e-3))
-            times[name].shadow.append(float(t.shadow_ms[0]))
-            times[name].frame.append(float(t.wall_ms[0]))
-            times[name].primary.append(float(t.passes[renderer.passes[0]][0]))  # the G-buffer pass
-        for name, (occ, hit) in queries.items():
-            ms, cores = _cores(occ.run)
-            times[name].shadow.append(ms)
-            times[name].cores.append(cores)
-            times[name].primary.append(_timed(hit.run)[0])
-            times[name].frame.append(times[name].shadow[-1] + times[name].primary[-1])
 
-    # Cross-checks, untimed. Reference: every segment of random surface pixels, as many as the
-    # pair budget allows (a brute-force float64 test of each segment against every triangle).
-    pixels = len(origins)
+def time_round(run: StepRun) -> None:
+    """One timed round of a step: a frame of each of ours, then each peer's queries."""
+    times = run.times
+    for name, renderer in run.ours.items():
+        c0 = time.process_time()
+        t = renderer.render(1)
+        times[name].cores.append((time.process_time() - c0) / (float(t.wall_ms[0]) * 1e-3))
+        times[name].shadow.append(float(t.shadow_ms[0]))
+        times[name].frame.append(float(t.wall_ms[0]))
+        times[name].primary.append(float(t.passes[renderer.passes[0]][0]))  # the G-buffer pass
+    for name, (occ, hit) in run.queries.items():
+        ms, cores = _cores(occ.run)
+        times[name].shadow.append(ms)
+        times[name].cores.append(cores)
+        times[name].primary.append(_timed(hit.run)[0])
+        times[name].frame.append(times[name].shadow[-1] + times[name].primary[-1])
+
+
+def step_rows(run: StepRun, args: argparse.Namespace, stamp: dict[str, str]) -> list[dict[str, object]]:
+    """A step's rows from its timings, with the cross-checks (untimed)."""
+    r, cfg, scene, times = run.ours["hybridvk"], run.cfg, run.scene, run.times
+    width, height = args.res
+    tris = scene.triangles()
+    # Reference: every segment of random surface pixels, as many as the pair budget allows (a
+    # brute-force float64 test of each segment against every triangle).
+    pixels = len(run.origins)
     n_check = max(1, min(pixels, args.check_pixels, int(args.check_pairs // (cfg.spp * len(tris)))))
     pick = np.sort(np.random.default_rng(args.seed).choice(pixels, n_check, replace=False))
-    ref_flags = shadow_first_blockers(tris, origins[pick], targets[pick], behind[pick]) != UNBLOCKED  # (n, spp)
-    ours_factor = ours_shadow[surface].astype(np.float64)
+    ref_flags = shadow_first_blockers(tris, run.origins[pick], run.targets[pick], run.behind[pick]) != UNBLOCKED
+    ours_factor = run.ours_shadow[run.surface].astype(np.float64)
     tolerance = 1e-3 * scene.extent()
+    applied = "+".join(run.applied) or "-"
 
-    base = {"device": r.device.name, "driver": r.device.driver, "width": width, "height": height, "step": step,
+    base = {"device": r.device.name, "driver": r.device.driver, "width": width, "height": height, "step": run.step,
             "triangles": scene.triangle_count, "spp": cfg.spp, "seed": cfg.seed, "surface_pixels": pixels,
-            "shadow_rays": len(shadow_rays), "primary_rays": len(primary), "check_pixels": n_check,
+            "shadow_rays": len(run.shadow_rays), "primary_rays": len(run.primary), "check_pixels": n_check,
             "reps": args.reps, "warmup": args.warmup, "heap": r.heap, **stamp}  # fmt: skip
     ours = times["hybridvk"]
-    ours_mrays = len(shadow_rays) / (_median(ours.shadow) * 1e3)
+    ours_mrays = len(run.shadow_rays) / (_median(ours.shadow) * 1e3)
     ours_fps = 1000.0 / _median(ours.frame)
     ours_row: dict[str, object] = {
         **base,
         "tool": "hybridvk",
-        "version": f"accel bvh, skips {'+'.join(applied) or '-'}",
+        "version": f"accel bvh, skips {applied}",
         "threads": int(os.environ.get("LP_NUM_THREADS", os.cpu_count() or 1)),
         "cores_busy": _median(ours.cores),  # over the whole frame
-        "rays_cast": counts.rays_cast,
-        "build_ms": stats.bvh_build_ms,
-        "first_query_ms": first_frame_ms,
+        "rays_cast": run.counts.rays_cast,
+        "build_ms": run.stats.bvh_build_ms,
+        "first_query_ms": run.first_frame_ms["hybridvk"],
         "shadow_ms": _median(ours.shadow),
         "shadow_ms_min": min(ours.shadow),
         "shadow_ms_max": max(ours.shadow),
@@ -238,30 +289,33 @@ def run_step(
         "pixels_vs_reference": peers.factor_disagreement(ours_factor[pick], ref_flags.mean(axis=1), cfg.spp),
     }
     rows = [ours_row]
-    for mode, other in others.items():
-        tm = times[f"hybridvk {mode}"]
-        factor = other.read_shadow()[surface].astype(np.float64)
+    for name, other in run.ours.items():
+        if name == "hybridvk":
+            continue
+        mode = name.removeprefix("hybridvk").strip()
+        tm = times[name]
+        factor = other.read_shadow()[run.surface].astype(np.float64)
         counted = other.count_tests()
-        mrays = len(shadow_rays) / (_median(tm.shadow) * 1e3)
+        mrays = len(run.shadow_rays) / (_median(tm.shadow) * 1e3)
         fps = 1000.0 / _median(tm.frame)
         rows.append({
-            **base, "tool": f"hybridvk {mode}", "version": f"accel {mode}, skips {'+'.join(applied) or '-'}",
+            **base, "tool": name, "version": f"accel {mode}, skips {applied}",
             "threads": ours_row["threads"], "cores_busy": _median(tm.cores), "rays_cast": counted.rays_cast,
             "build_ms": other.scene_stats().as_build_ms if mode == "rayquery" else other.scene_stats().bvh_build_ms,
-            "first_query_ms": other_first[mode], "shadow_ms": _median(tm.shadow), "shadow_ms_min": min(tm.shadow),
-            "shadow_ms_max": max(tm.shadow), "mrays_per_s": mrays, "primary_ms": _median(tm.primary),
-            "frame_ms": _median(tm.frame), "fps": fps, "mrays_vs_ours": mrays / ours_mrays,
-            "fps_vs_ours": fps / ours_fps,
+            "first_query_ms": run.first_frame_ms[name], "shadow_ms": _median(tm.shadow),
+            "shadow_ms_min": min(tm.shadow), "shadow_ms_max": max(tm.shadow), "mrays_per_s": mrays,
+            "primary_ms": _median(tm.primary), "frame_ms": _median(tm.frame), "fps": fps,
+            "mrays_vs_ours": mrays / ours_mrays, "fps_vs_ours": fps / ours_fps,
             "pixels_vs_reference": peers.factor_disagreement(factor[pick], ref_flags.mean(axis=1), cfg.spp),
             "pixels_vs_ours": peers.factor_disagreement(factor, ours_factor, cfg.spp),
         })  # fmt: skip
-    for tracer in tracers:
-        occ, hit = queries[tracer.name]
-        occ_res, hit_res = answers[tracer.name]
-        flags = occ.read(occ_res) | behind.reshape(-1)
+    for tracer in run.tracers:
+        occ, hit = run.queries[tracer.name]
+        occ_res, hit_res = run.answers[tracer.name]
+        flags = occ.read(occ_res) | run.behind.reshape(-1)
         factors = peers.pixel_factors(flags, cfg.spp)
         tm = times[tracer.name]
-        mrays = len(shadow_rays) / (_median(tm.shadow) * 1e3)
+        mrays = len(run.shadow_rays) / (_median(tm.shadow) * 1e3)
         fps = 1000.0 / _median(tm.frame)
         rows.append(
             {
@@ -270,9 +324,9 @@ def run_step(
                 "version": tracer.version,
                 "threads": tracer.threads,
                 "cores_busy": _median(tm.cores),  # over the shadow query
-                "rays_cast": len(shadow_rays),
+                "rays_cast": len(run.shadow_rays),
                 "build_ms": tracer.build_ms,
-                "first_query_ms": first_ms[tracer.name],
+                "first_query_ms": run.first_ms[tracer.name],
                 "shadow_ms": _median(tm.shadow),
                 "shadow_ms_min": min(tm.shadow),
                 "shadow_ms_max": max(tm.shadow),
@@ -285,10 +339,19 @@ def run_step(
                 "segments_vs_reference": peers.flag_disagreement(flags.reshape(pixels, cfg.spp)[pick], ref_flags),
                 "pixels_vs_reference": peers.factor_disagreement(factors[pick], ref_flags.mean(axis=1), cfg.spp),
                 "pixels_vs_ours": peers.factor_disagreement(factors, ours_factor, cfg.spp),
-                "primary_vs_gbuffer": peers.primary_mismatch(hit.read(hit_res), primary, position, tolerance),
+                "primary_vs_gbuffer": peers.primary_mismatch(hit.read(hit_res), run.primary, run.position, tolerance),
             }
         )
     return rows
+
+
+def add_step_ratios(rows: list[dict[str, object]], base_step: int) -> None:
+    """Each row's FPS over the same tool's at base_step (empty where that step was not run). The
+    steps' rounds are interleaved, so the machine's drift hits both FPS alike, as it does two tools'."""
+    base = {row["tool"]: float(str(row["fps"])) for row in rows if row["step"] == base_step}
+    for row in rows:
+        at_base = base.get(row["tool"])
+        row["fps_vs_base_step"] = float(str(row["fps"])) / at_base if at_base else ""
 
 
 CHECKS = ("segments_vs_reference", "pixels_vs_reference", "pixels_vs_ours", "primary_vs_gbuffer")
@@ -299,11 +362,11 @@ def _fraction(row: dict[str, object], key: str) -> str:
     return f"{float(str(v)):.2e}" if v != "" else "-"
 
 
-def table(rows: list[dict[str, object]]) -> str:
+def table(rows: list[dict[str, object]], base_step: int) -> str:
     """Ours vs each peer: the peers' rows carry ours / theirs; ours carries the quoted target figures."""
     headers = ["step", "triangles", "tool", "thr", "busy", "build_ms", "shadow_ms", "Mrays/s", "ours/tool", "FPS",
-               "ours/tool FPS", "seg!=ref", "px!=ref", "px!=ours", "prim!=gbuf", "target Mrays/s",
-               "target FPS"]  # fmt: skip
+               "ours/tool FPS", f"FPS/FPS({base_step})", "seg!=ref", "px!=ref", "px!=ours", "prim!=gbuf",
+               "target Mrays/s", "target FPS"]  # fmt: skip
     body = []
     for row in rows:
         quoted = TARGET_FIGURES.get(int(str(row["step"])), (float("nan"), float("nan")))
@@ -312,8 +375,8 @@ def table(rows: list[dict[str, object]]) -> str:
         ratios = ("", "") if first else tuple(1.0 / float(str(row[k])) for k in ("mrays_vs_ours", "fps_vs_ours"))
         checks = [_fraction(row, k) for k in CHECKS]
         body.append([row["step"], row["triangles"], row["tool"], row["threads"], row["cores_busy"], row["build_ms"],
-                     row["shadow_ms"], row["mrays_per_s"], ratios[0], row["fps"], ratios[1], *checks,
-                     *(quoted if ours else ("", ""))])  # fmt: skip
+                     row["shadow_ms"], row["mrays_per_s"], ratios[0], row["fps"], ratios[1], row["fps_vs_base_step"],
+                     *checks, *(quoted if ours else ("", ""))])  # fmt: skip
     return format_table(headers, body)
 
 
@@ -325,28 +388,41 @@ def main(argv: list[str] | None = None) -> int:
         os.environ.setdefault("LP_NUM_THREADS", str(args.threads))  # read when lavapipe starts
         stamp = {"commit": source_commit(), "date": utc_now()}
         rows: list[dict[str, object]] = []
-        # HYBRIDVK_DEVICE and HYBRIDVK_VALIDATION apply as in `hybridvk bench`.
-        with _open_renderer(args.device) as r:
-            others = {mode: _open_renderer(args.device) for mode in args.ours if mode != "bvh"}
-            try:
-                if "rayquery" in others and not others["rayquery"].device.ray_query:
-                    print(f"bench_peers: {r.device.name} has no ray queries: ours is bvh only", file=sys.stderr)
-                    others.pop("rayquery").close()
-                for step in (int(s) for s in args.steps):
-                    print(f"step {step} ...", file=sys.stderr, flush=True)
-                    rows += run_step(r, others, step, args, stamp)
-                    gc.collect()  # the step's peer scenes go before the next, larger one
-                for other in others.values():
-                    _validation_clean(other)
-            finally:
-                for other in others.values():
-                    other.close()
-            _validation_clean(r)
+        # HYBRIDVK_DEVICE and HYBRIDVK_VALIDATION apply as in `hybridvk bench`. Each step has
+        # renderers of its own, so that every step stays set up while the rounds go over them all.
+        opened: list[Renderer] = []
+        try:
+            modes = [m for m in args.ours if m != "bvh"]
+            runs: list[StepRun] = []
+            for step in (int(s) for s in args.steps):
+                print(f"step {step} ...", file=sys.stderr, flush=True)
+                ours: dict[str, Renderer] = {}
+                for mode in ["bvh", *modes]:
+                    renderer = _open_renderer(args.device)
+                    opened.append(renderer)
+                    if mode == "rayquery" and not renderer.device.ray_query:
+                        if not runs:
+                            print(f"bench_peers: {renderer.device.name} has no ray queries: ours is bvh only",
+                                  file=sys.stderr)  # fmt: skip
+                        continue
+                    ours["hybridvk" if mode == "bvh" else f"hybridvk {mode}"] = renderer
+                runs.append(prepare_step(ours, step, args))
+            for _ in range(args.reps):  # interleaved: load drift hits every step and tool alike
+                for run in runs:
+                    time_round(run)
+            for run in runs:
+                rows += step_rows(run, args, stamp)
+            add_step_ratios(rows, args.base_step)
+            for renderer in opened:
+                _validation_clean(renderer)
+        finally:
+            for renderer in opened:
+                renderer.close()
         path = args.out / f"peers-{stamp['date'].replace(':', '').replace('-', '')}.csv"
         write_csv(rows, path, COLUMNS)
         print(f"{rows[0]['device']} ({rows[0]['driver']}), {args.res[0]}x{args.res[1]}, spp {args.spp}, "
               f"median of {args.reps} interleaved rounds, commit {stamp['commit']}")  # fmt: skip
-        print(table(rows))
+        print(table(rows, args.base_step))
         print(f"\nwrote {path}", file=sys.stderr)
         return 0
     except (UsageError, SceneError) as e:

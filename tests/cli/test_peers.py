@@ -139,30 +139,41 @@ def _script(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
 
 def test_script_writes_checked_rows(tmp_path: Path, renderer: Renderer) -> None:
     available = [n for n in peers.PEERS if _available(n)]
-    p = _script(["--steps", "1", "--res", "24x18", "--reps", "1", "--skips", "none", "--out", str(tmp_path),
-                 "--peers", ",".join(available) or "none"], tmp_path)  # fmt: skip
+    p = _script(["--steps", "1,2", "--base-step", "1", "--res", "24x18", "--reps", "2", "--skips", "none",
+                 "--out", str(tmp_path), "--peers", ",".join(available) or "none"], tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stderr
     (path,) = tmp_path.glob("peers-*.csv")
     with open(path) as fh:
-        rows = list(csv.DictReader(fh))
+        all_rows = list(csv.DictReader(fh))
     ours_modes = ["hybridvk", *(["hybridvk rayquery"] if renderer.device.ray_query else [])]
-    assert [r["tool"] for r in rows] == [*ours_modes, *available]
-    ours = rows[0]
-    assert int(ours["shadow_rays"]) == 24 * 18 * 3 and int(ours["rays_cast"]) == int(ours["shadow_rays"])
-    assert float(ours["pixels_vs_reference"]) == 0.0 and float(ours["mrays_per_s"]) > 0
-    assert ours["device"] and ours["driver"] and ours["commit"] and ours["date"]
-    for row in rows[1 : len(ours_modes)]:  # our other accel modes: the same rays, the same answers
-        assert float(row["pixels_vs_reference"]) == 0.0 and float(row["pixels_vs_ours"]) == 0.0, row
-        assert int(row["rays_cast"]) == int(ours["rays_cast"]) and float(row["fps"]) > 0
-    for row in rows[len(ours_modes) :]:
-        assert float(row["segments_vs_reference"]) == 0.0 and float(row["pixels_vs_ours"]) == 0.0, row
-        assert float(row["build_ms"]) > 0 and float(row["fps"]) > 0 and row["version"]
+    tools = [*ours_modes, *available]
+    assert [(r["step"], r["tool"]) for r in all_rows] == [(step, t) for step in ("1", "2") for t in tools]
+    # each tool's FPS over its own at the base step, from the same interleaved rounds
+    by_step = {step: {r["tool"]: r for r in all_rows if r["step"] == step} for step in ("1", "2")}
+    for t in tools:
+        assert float(by_step["1"][t]["fps_vs_base_step"]) == 1.0
+        assert float(by_step["2"][t]["fps_vs_base_step"]) == pytest.approx(
+            float(by_step["2"][t]["fps"]) / float(by_step["1"][t]["fps"]), rel=1e-5
+        )  # the CSV's 6 digits
+    assert int(by_step["2"]["hybridvk"]["triangles"]) > int(by_step["1"]["hybridvk"]["triangles"])
+    for step in ("1", "2"):  # every pixel sees the room
+        rows = [r for r in all_rows if r["step"] == step]
+        ours = rows[0]
+        assert int(ours["shadow_rays"]) == 24 * 18 * 3 and int(ours["rays_cast"]) == int(ours["shadow_rays"])
+        assert float(ours["pixels_vs_reference"]) == 0.0 and float(ours["mrays_per_s"]) > 0
+        assert ours["device"] and ours["driver"] and ours["commit"] and ours["date"]
+        for row in rows[1 : len(ours_modes)]:  # our other accel modes: the same rays, the same answers
+            assert float(row["pixels_vs_reference"]) == 0.0 and float(row["pixels_vs_ours"]) == 0.0, row
+            assert int(row["rays_cast"]) == int(ours["rays_cast"]) and float(row["fps"]) > 0
+        for row in rows[len(ours_modes) :]:
+            assert float(row["segments_vs_reference"]) == 0.0 and float(row["pixels_vs_ours"]) == 0.0, row
+            assert float(row["build_ms"]) > 0 and float(row["fps"]) > 0 and row["version"]
 
 
 @pytest.mark.parametrize(
     ("args", "needle"),
     [(["--peers", "povray"], "bad --peers"), (["--steps", "0"], "bad --steps"), (["--res", "10"], "bad resolution"),
-     (["--check-pairs", "-1"], "bad --check-pairs")],
+     (["--check-pairs", "-1"], "bad --check-pairs"), (["--base-step", "0"], "bad --base-step")],
 )  # fmt: skip
 def test_script_usage_errors_are_one_line(tmp_path: Path, args: list[str], needle: str) -> None:
     p = _script([*args, "--out", str(tmp_path)], tmp_path)
