@@ -401,6 +401,7 @@ def main(argv: list[str] | None = None) -> int:
                     renderer = _open_renderer(args.device)
                     opened.append(renderer)
                     if mode == "rayquery" and not renderer.device.ray_query:
+                        opened.pop().close()
                         if not runs:
                             print(f"bench_peers: {renderer.device.name} has no ray queries: ours is bvh only",
                                   file=sys.stderr)  # fmt: skip
