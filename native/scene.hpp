@@ -54,7 +54,7 @@ struct SceneBuffers {
         bool node_texels_whole = false, triangle_texels_whole = false;
         BvhStats stats;
         bool reused = false;                    // taken from the renderer's cache rather than built for this scene
-        BvhRecipe recipe;                       // what the tree was built for (bvh_cache.hpp)
+        BvhRecipe recipe;                       // what the tree was built for (bvh.hpp)
         std::shared_ptr<const Bvh> host;        // the built tree, threaded again for another light
         std::array<float, 3> threaded_light{};  // the light `nodes` are threaded for (bvh_thread.hpp)
         bool threaded = false;
