@@ -179,21 +179,14 @@ STABILITY_RAY_ROWS = {"contact": st.contact_rays, "scale": st.case_scale, "certa
 
 
 def stability_rows(
-    r: Renderer,
-    case: str,
-    monkeypatch: pytest.MonkeyPatch,
-    change: Callable[[FrameConfig], FrameConfig] | None = None,
-    **bvh_fields: object,
+    r: Renderer, case: str, monkeypatch: pytest.MonkeyPatch, change: Callable[[FrameConfig], FrameConfig]
 ) -> list[st.Row]:
-    """The case's ray rows (quick sizes) with every bvh frame of it given `bvh_fields`, then `change`d."""
+    """The case's ray rows (quick sizes) with every bvh frame of it `change`d."""
     plain = st.frame_config
 
     def changed(*args: object, **kw: object) -> FrameConfig:
         cfg = plain(*args, **kw)  # type: ignore[arg-type]
-        if cfg.accel != "bvh":
-            return cfg
-        cfg = dataclasses.replace(cfg, **bvh_fields)  # type: ignore[arg-type]
-        return cfg if change is None else change(cfg)
+        return change(cfg) if cfg.accel == "bvh" else cfg
 
     monkeypatch.setattr(st, "frame_config", changed)
     try:

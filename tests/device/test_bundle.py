@@ -261,8 +261,10 @@ def test_refused_where_it_cannot_run(renderer: Renderer) -> None:
 def test_stability_cases_unchanged(renderer: Renderer, case: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """Contact shadows down to 1e-6 gaps, scales 1e-4..1e5 and shifts to 1e6, grazing light: the
     same measured rows, pixel counts included, with bundles as with per-ray walks."""
-    ray = stability_rows(renderer, case, monkeypatch, traversal="ray", bundle_rows=4)
-    bundle = stability_rows(renderer, case, monkeypatch, traversal="bundle", bundle_rows=4)
+    ray = stability_rows(renderer, case, monkeypatch, lambda c: dataclasses.replace(c, traversal="ray", bundle_rows=4))
+    bundle = stability_rows(
+        renderer, case, monkeypatch, lambda c: dataclasses.replace(c, traversal="bundle", bundle_rows=4)
+    )
     for a, b in zip(ray, bundle, strict=True):
         print(st.format_row(b))
         assert (a.parameters, a.measured, a.passed) == (b.parameters, b.measured, b.passed)

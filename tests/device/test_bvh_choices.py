@@ -179,8 +179,8 @@ def test_stability_cases_unchanged(
 ) -> None:
     """Contact gaps down to 1e-6, scales 1e-4..1e5 and shifts to 1e6, grazing light: the same rows."""
     field, (first, second) = choice
-    one = stability_rows(renderer, case, monkeypatch, change=lambda c: _set(c, field, first))
-    other = stability_rows(renderer, case, monkeypatch, change=lambda c: _set(c, field, second))
+    one = stability_rows(renderer, case, monkeypatch, lambda c: _set(c, field, first))
+    other = stability_rows(renderer, case, monkeypatch, lambda c: _set(c, field, second))
     for a, b in zip(one, other, strict=True):
         assert (a.parameters, a.measured, a.passed) == (b.parameters, b.measured, b.passed)
 
