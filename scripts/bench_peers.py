@@ -146,10 +146,15 @@ def _median(v: list[float]) -> float:
     return float(np.median(v)) if v else float("nan")
 
 
+def tool_name(mode: str) -> str:
+    """Our accel mode's name among the tools: "hybridvk" for bvh, "hybridvk <mode>" for the others."""
+    return "hybridvk" if mode == "bvh" else f"hybridvk {mode}"
+
+
 @dataclass
 class StepRun:
-    """One step, set up: our renderers (tool name -> renderer, accel bvh first) configured on its
-    scene, the rays every tool traces, the peers' queries, and each tool's timings so far."""
+    """One step, set up: our renderers (accel mode -> renderer, bvh first) configured on its scene,
+    the rays every tool traces, the peers' queries, and each tool's timings so far (by tool name)."""
 
     step: int
     scene: Scene
@@ -175,22 +180,21 @@ class StepRun:
 
 
 def prepare_step(ours: dict[str, Renderer], step: int, args: argparse.Namespace) -> StepRun:
-    """One step set up and warmed: ours (keyed by tool name, "hybridvk" the bvh renderer, each
-    other "hybridvk <mode>") and the peers, on the same rays."""
+    """One step set up and warmed: ours (keyed by accel mode, bvh first) and the peers, on the
+    same rays."""
     width, height = args.res
     scene = thesis_scene(step, args.seed)
     first_frame_ms: dict[str, float] = {}
     cfg = frame_config(scene, width, height, spp=args.spp, accel="bvh", seed=args.seed, skips=args.skips)
-    for name, renderer in ours.items():
+    for mode, renderer in ours.items():
         upload(renderer, scene)
-        mode = name.removeprefix("hybridvk").strip() or "bvh"
         # each mode with its own defaults (bvh's bundle traversal is not the driver's)
         renderer.configure(cfg if mode == "bvh" else frame_config(scene, width, height, spp=args.spp, accel=mode,
                                                                   seed=args.seed, skips=args.skips))  # fmt: skip
-        first_frame_ms[name] = float(renderer.render(1).wall_ms[0])  # includes lavapipe's JIT
+        first_frame_ms[tool_name(mode)] = float(renderer.render(1).wall_ms[0])  # includes lavapipe's JIT
         if args.warmup:
             renderer.render(args.warmup)
-    r = ours["hybridvk"]
+    r = ours["bvh"]
     position, normal = r.read_gbuffer()
     ours_shadow = r.read_shadow()
     counts = r.count_tests()
@@ -222,7 +226,7 @@ def prepare_step(ours: dict[str, Renderer], step: int, args: argparse.Namespace)
             hit.run()
         tracers.append(tracer)
         queries[name] = (occ, hit)
-    times = {name: Times() for name in [*ours, *args.peers]}
+    times = {name: Times() for name in [*map(tool_name, ours), *args.peers]}
     return StepRun(step, scene, cfg, ours, first_frame_ms, position, ours_shadow, counts, stats, applied, surface,
                    origins, targets, behind, shadow_rays, primary, tracers, queries, first_ms, answers,
                    times)  # fmt: skip
@@ -231,7 +235,8 @@ def prepare_step(ours: dict[str, Renderer], step: int, args: argparse.Namespace)
 def time_round(run: StepRun) -> None:
     """One timed round of a step: a frame of each of ours, then each peer's queries."""
     times = run.times
-    for name, renderer in run.ours.items():
+    for mode, renderer in run.ours.items():
+        name = tool_name(mode)
         c0 = time.process_time()
         t = renderer.render(1)
         times[name].cores.append((time.process_time() - c0) / (float(t.wall_ms[0]) * 1e-3))
@@ -248,7 +253,7 @@ def time_round(run: StepRun) -> None:
 
 def step_rows(run: StepRun, args: argparse.Namespace, stamp: dict[str, str]) -> list[dict[str, object]]:
     """A step's rows from its timings, with the cross-checks (untimed)."""
-    r, cfg, scene, times = run.ours["hybridvk"], run.cfg, run.scene, run.times
+    r, cfg, scene, times = run.ours["bvh"], run.cfg, run.scene, run.times
     width, height = args.res
     tris = scene.triangles()
     # Reference: every segment of random surface pixels, as many as the pair budget allows (a
@@ -265,18 +270,18 @@ def step_rows(run: StepRun, args: argparse.Namespace, stamp: dict[str, str]) -> 
             "triangles": scene.triangle_count, "spp": cfg.spp, "seed": cfg.seed, "surface_pixels": pixels,
             "shadow_rays": len(run.shadow_rays), "primary_rays": len(run.primary), "check_pixels": n_check,
             "reps": args.reps, "warmup": args.warmup, "heap": r.heap, **stamp}  # fmt: skip
-    ours = times["hybridvk"]
+    ours = times[tool_name("bvh")]
     ours_mrays = len(run.shadow_rays) / (_median(ours.shadow) * 1e3)
     ours_fps = 1000.0 / _median(ours.frame)
     ours_row: dict[str, object] = {
         **base,
-        "tool": "hybridvk",
+        "tool": tool_name("bvh"),
         "version": f"accel bvh, skips {applied}",
         "threads": int(os.environ.get("LP_NUM_THREADS", os.cpu_count() or 1)),
         "cores_busy": _median(ours.cores),  # over the whole frame
         "rays_cast": run.counts.rays_cast,
         "build_ms": run.stats.bvh_build_ms,
-        "first_query_ms": run.first_frame_ms["hybridvk"],
+        "first_query_ms": run.first_frame_ms[tool_name("bvh")],
         "shadow_ms": _median(ours.shadow),
         "shadow_ms_min": min(ours.shadow),
         "shadow_ms_max": max(ours.shadow),
@@ -289,10 +294,10 @@ def step_rows(run: StepRun, args: argparse.Namespace, stamp: dict[str, str]) -> 
         "pixels_vs_reference": peers.factor_disagreement(ours_factor[pick], ref_flags.mean(axis=1), cfg.spp),
     }
     rows = [ours_row]
-    for name, other in run.ours.items():
-        if name == "hybridvk":
+    for mode, other in run.ours.items():
+        if mode == "bvh":
             continue
-        mode = name.removeprefix("hybridvk").strip()
+        name = tool_name(mode)
         tm = times[name]
         factor = other.read_shadow()[run.surface].astype(np.float64)
         counted = other.count_tests()
@@ -406,7 +411,7 @@ def main(argv: list[str] | None = None) -> int:
                             print(f"bench_peers: {renderer.device.name} has no ray queries: ours is bvh only",
                                   file=sys.stderr)  # fmt: skip
                         continue
-                    ours["hybridvk" if mode == "bvh" else f"hybridvk {mode}"] = renderer
+                    ours[mode] = renderer
                 runs.append(prepare_step(ours, step, args))
             for _ in range(args.reps):  # interleaved: load drift hits every step and tool alike
                 for run in runs:
