@@ -90,9 +90,9 @@ def build(
     tlo, thi = triangles.min(axis=1), triangles.max(axis=1)
     cen = 0.5 * (tlo + thi)
     inv = slab_inverse(d)
-    rlo, rhi = tlo.min(axis=0), thi.max(axis=0)
-    inside = np.flatnonzero(enters(rlo, rhi, o, inv)) if len(o) else np.zeros(0, np.int64)
-    root = Node(np.arange(len(triangles)), rlo, rhi, inside, 1, 0)
+    root_lo, root_hi = tlo.min(axis=0), thi.max(axis=0)
+    inside = np.flatnonzero(enters(root_lo, root_hi, o, inv)) if len(o) else np.zeros(0, np.int64)
+    root = Node(np.arange(len(triangles)), root_lo, root_hi, inside, 1, 0)
     nodes = [root]
     todo = [root]
     while todo:
