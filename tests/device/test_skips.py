@@ -11,6 +11,7 @@ import dataclasses
 import numpy as np
 import numpy.typing as npt
 import pytest
+import trimesh
 from support import shadow_and_position, with_light_backfaces
 
 from hybrid_vk.frame import frame_config, upload
@@ -242,8 +243,6 @@ def test_light_backface_skip_applied_only_where_exact(renderer: Renderer) -> Non
 def test_light_backface_skip_on_a_user_mesh_near_grazing_light(renderer: Renderer) -> None:
     """A closed user mesh lit nearly edge-on: many faces within a hair of the light's horizon, where
     the cull's margin decides; the images with and without it are the same."""
-    import trimesh
-
     mesh = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
     scene = place_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int64), name="icosphere")
     assert scene.closed
