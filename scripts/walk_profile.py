@@ -32,12 +32,15 @@ from hybrid_vk.references.walk import (
     F64,
     I64,
     Tree,
+    dealt,
+    dispatch_order,
     enters,
     frame_rays,
     replay,
     segment_hits,
     slab_inverse,
     threaded_tree,
+    walk_slots,
 )
 from hybrid_vk.reports.tables import write_csv
 from hybrid_vk.scene import thesis_scene
@@ -109,62 +112,47 @@ def cache_rows(
 LANES_COLUMNS = ["device", "driver", "width", "height", "step", "spp", "light", "grouping", "key_known",
                  "lane_use", "vector_steps_vs_shadow_pass", "device_walk_lane_use", "commit", "date"]  # fmt: skip
 
-def _dealt(items: I64, lanes: int) -> I64:
-    """items (N, ...) dealt to vectors in order: (ceil(N / lanes), lanes, ...), the last one padded
-    with lanes that walk nothing."""
-    pad = np.zeros((-len(items) % lanes, *items.shape[1:]), np.int64)
-    return np.concatenate([items, pad]).reshape(-1, lanes, *items.shape[1:])
-
-
 def lane_rows(boxes: I64, lanes: int) -> list[dict[str, object]]:
     """The SIMD use of the frame's walks (box tests over lane-slots), had their rays been dealt to
-    the `lanes` lanes of a vector (the device's subgroup) in other ways. boxes: (H, W, S) each ray's
-    box tests, 0 for a ray that does not walk. A vector waits for its slowest lane at every walk it
-    runs together (the shadow pass loops over a pixel's samples), or once for its slowest lane's
-    whole stream. The shadow pass's workgroup is a tile of HVK_LOCAL_SIZE squared pixels, a subgroup `lanes`
-    neighbouring pixels of one of its rows. key_known: what an order needs to know, and when."""
-    tile = value("HVK_LOCAL_SIZE")
+    the `lanes` lanes of a subgroup in other ways. boxes: (H, W, S) each ray's box tests, 0 for a ray
+    that does not walk. A subgroup waits for its slowest lane at every walk it runs together (the
+    shadow pass loops over a pixel's samples, walk_slots), or once for its slowest lane's whole
+    stream. key_known: what an order needs to know, and when."""
+    tile = value("HVK_LOCAL_SIZE") ** 2
     if tile % lanes:
-        raise ValueError(f"a {tile}-pixel tile row is not whole subgroups of {lanes}")
+        raise ValueError(f"a tile of {tile} pixels is not whole subgroups of {lanes}")
 
-    def per_sample(pixels: I64) -> int:  # pixels (N, S) in lane order, one walk a sample
-        return int(_dealt(pixels, lanes).max(axis=1).sum())
+    def slots(items: I64) -> int:  # pixels (N, S), one walk a sample, or rays (N,), one walk each, in lane order
+        return lanes * int(dealt(items, lanes).max(axis=1).sum())
 
-    def per_ray(rays: I64) -> int:  # rays (N,) in lane order, one walk a ray
-        return int(_dealt(rays, lanes).max(axis=1).sum())
-
-    height, width, spp = boxes.shape
-    pad = ((0, -height % tile), (0, -width % tile), (0, 0))
-    img = np.pad(boxes, pad)
-    h, w = img.shape[:2]
-    total = int(img.sum())
-    pixels = img.reshape(-1, spp)  # row-major: each subgroup's pixels after each other (w % tile == 0)
-    tiles = img.reshape(h // tile, tile, w // tile, tile, spp).transpose(0, 2, 1, 3, 4).reshape(-1, tile * tile, spp)
+    pixels = dispatch_order(boxes)
+    total = int(pixels.sum())
+    tiles = pixels.reshape(-1, tile, pixels.shape[1])
     tile_order = np.argsort(-tiles.sum(axis=2), axis=1, kind="stable")
-    tiles_by_cost = np.take_along_axis(tiles, tile_order[:, :, None], axis=1).reshape(-1, spp)
+    tiles_by_cost = np.take_along_axis(tiles, tile_order[:, :, None], axis=1).reshape(pixels.shape)
     by_cost = pixels[np.argsort(-pixels.sum(axis=1), kind="stable")]
     walked = pixels[pixels > 0]
     ways: list[tuple[str, str, int]] = [
         ("neighbouring pixels of a row, a walk per sample (the shadow pass)", "before the frame",
-         per_sample(pixels)),
+         walk_slots(boxes, lanes)),
         ("neighbouring pixels of a row, each lane's samples in one stream", "before the frame",
-         per_ray(pixels.sum(axis=1))),
+         slots(pixels.sum(axis=1))),
         ("every walking ray, compacted in pixel order", "before the walks (a compaction pass)",
-         per_ray(walked)),
+         slots(walked)),
         ("pixels ordered by their box tests, within each tile", "the previous frame (a static view)",
-         per_sample(tiles_by_cost)),
+         slots(tiles_by_cost)),
         ("pixels ordered by their box tests, the whole frame", "the previous frame (a static view)",
-         per_sample(by_cost)),
+         slots(by_cost)),
         ("rays ordered by their box tests, within each tile", "only after the walks (a bound)",
-         sum(per_ray(np.sort(t.reshape(-1))[::-1]) for t in tiles)),
+         sum(slots(np.sort(t.reshape(-1))[::-1]) for t in tiles)),
         ("rays ordered by their box tests, the whole frame", "only after the walks (a bound)",
-         per_ray(np.sort(walked)[::-1])),
+         slots(np.sort(walked)[::-1])),
     ]  # fmt: skip
     base = ways[0][2]
     return [
-        {"grouping": name, "key_known": known, "lane_use": total / max(lanes * steps, 1),
-         "vector_steps_vs_shadow_pass": steps / max(base, 1)}
-        for name, known, steps in ways
+        {"grouping": name, "key_known": known, "lane_use": total / max(slots, 1),
+         "vector_steps_vs_shadow_pass": slots / max(base, 1)}
+        for name, known, slots in ways
     ]  # fmt: skip
 
 
@@ -343,15 +331,11 @@ def main(argv: list[str] | None = None) -> int:
               f"as many others ({order['swapped_nodes']} of {order['interior_nodes']} nodes swapped)",
               file=sys.stderr)  # fmt: skip
     if args.lanes_out is not None:
-        per_ray = np.zeros(len(o), np.int64)
-        per_ray[cast] = boxes
-        image = np.zeros((height, width, cfg.spp), np.int64)
-        image[surface] = per_ray.reshape(-1, cfg.spp)
-        dealt = lane_rows(image, subgroup)
-        write_csv([{**common, **row, "device_walk_lane_use": counts.walk_lane_use} for row in dealt], args.lanes_out,
+        lanes = lane_rows(rays.per_ray_image(boxes), subgroup)
+        write_csv([{**common, **row, "device_walk_lane_use": counts.walk_lane_use} for row in lanes], args.lanes_out,
                   LANES_COLUMNS)  # fmt: skip
         print(f"walk SIMD use on the device {counts.walk_lane_use:.3f}; dealt to lanes", file=sys.stderr)
-        for row in dealt:
+        for row in lanes:
             print(f"  {row['grouping']} (known {row['key_known']}): {row['lane_use']:.3f}, vector steps "
                   f"{row['vector_steps_vs_shadow_pass']:.3f}", file=sys.stderr)  # fmt: skip
     for row in rows:

@@ -108,6 +108,43 @@ class FrameRays:
         counts: I64 = blocked.reshape(len(self.origins), -1).sum(axis=1)
         return counts
 
+    def per_ray_image(self, per_cast: I64) -> I64:
+        """(H, W, S) a value of each cast ray (per_cast, in the order of o[cast]) at its pixel and
+        sample, 0 for the rays not cast and the pixels without a surface."""
+        per_ray = np.zeros(len(self.o), np.int64)
+        per_ray[self.cast] = per_cast
+        image = np.zeros((*self.surface.shape, len(self.o) // len(self.origins)), np.int64)
+        image[self.surface] = per_ray.reshape(len(self.origins), -1)
+        return image
+
+
+def dispatch_order(image: I64) -> I64:
+    """(N, S) the pixels of an (H, W, S) image in the shadow pass's invocation order: its workgroups
+    are tiles of HVK_LOCAL_SIZE squared pixels, x fastest within a tile, so a subgroup of n lanes
+    takes n consecutive pixels of this order. The image is padded to whole tiles with pixels that
+    cast nothing; the order of the tiles themselves is left as it is in the image."""
+    tile = value("HVK_LOCAL_SIZE")
+    h, w, spp = image.shape
+    padded = np.pad(image, ((0, -h % tile), (0, -w % tile), (0, 0)))
+    tiles = padded.reshape(padded.shape[0] // tile, tile, padded.shape[1] // tile, tile, spp).transpose(0, 2, 1, 3, 4)
+    ordered: I64 = tiles.reshape(-1, spp)
+    return ordered
+
+
+def dealt(items: I64, lanes: int) -> I64:
+    """items (N, ...) dealt to subgroups in order: (ceil(N / lanes), lanes, ...), the last one
+    padded with lanes that walk nothing."""
+    pad = np.zeros((-len(items) % lanes, *items.shape[1:]), np.int64)
+    groups: I64 = np.concatenate([items, pad]).reshape(-1, lanes, *items.shape[1:])
+    return groups
+
+
+def walk_slots(boxes: I64, lanes: int) -> int:
+    """The lane-slots the shadow pass's per-ray walks take (the counting pass's walk_slots): each
+    lane casts its pixel's samples in turn, and at each sample the subgroup walks until its slowest
+    lane is done. boxes: (H, W, S) each ray's box tests, 0 where a ray does not walk."""
+    return lanes * int(dealt(dispatch_order(boxes), lanes).max(axis=1).sum())
+
 
 def frame_rays(cfg: FrameConfig, scene: Scene, position: npt.ArrayLike, normal: npt.ArrayLike) -> FrameRays:
     surface, origins, targets, behind = frame_segments(cfg, position, normal, max_coordinate=scene.max_coordinate())
