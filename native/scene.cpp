@@ -177,10 +177,24 @@ static std::vector<Object> probe_grid_records(const std::vector<Object>& objects
             c0[a] = std::clamp(int(std::floor((sph(objects[k], a) - sph(objects[k], 3) - slack - lo[a]) / cs[a])), 0, int(dims[a]) - 1);
             c1[a] = std::clamp(int(std::floor((sph(objects[k], a) + sph(objects[k], 3) + slack - lo[a]) / cs[a])), 0, int(dims[a]) - 1);
         }
+        const bool by_sphere = std::getenv("HVK_PROBE_GRID_REGISTER") != nullptr;
         for (int z = c0[2]; z <= c1[2]; ++z)
             for (int y = c0[1]; y <= c1[1]; ++y)
-                for (int x = c0[0]; x <= c1[0]; ++x)
+                for (int x = c0[0]; x <= c1[0]; ++x) {
+                    if (by_sphere) {  // only the cells the sphere (plus the slack) meets
+                        const int at[3] = {x, y, z};
+                        double gap2 = 0;
+                        for (int a = 0; a < 3; ++a) {
+                            const double clo = lo[a] + double(at[a]) * cs[a], chi = clo + cs[a];
+                            const double p = sph(objects[k], a);
+                            const double g = p < clo ? clo - p : (p > chi ? p - chi : 0.0);
+                            gap2 += g * g;
+                        }
+                        const double reach = sph(objects[k], 3) + 1e-3 * std::max({cs[0], cs[1], cs[2]});
+                        if (gap2 > reach * reach) continue;
+                    }
                     lists[x + size_t(dims[0]) * (y + size_t(dims[1]) * z)].push_back(uint32_t(k));
+                }
     }
     const uint32_t cell_base = uint32_t(K + 2);
     uint32_t list_at = uint32_t(cell_base + cells);

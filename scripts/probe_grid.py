@@ -22,7 +22,7 @@ from hybrid_vk.provenance import source_commit, utc_now
 from hybrid_vk.reports.tables import write_csv
 from hybrid_vk.scene import thesis_scene
 
-COLUMNS = ["device", "driver", "width", "height", "step", "spp", "light", "variant", "cells_per_object", "rounds",
+COLUMNS = ["device", "driver", "width", "height", "step", "spp", "light", "variant", "cells_per_object", "register", "rounds",
            "frames", "shadow_ms", "shadow_ms_vs_bvh_bundle", "frame_ms", "identical_to_bvh", "bound_tests_per_ray",
            "triangle_tests_per_ray", "commit", "date"]
 # bound tests: box tests for the BVH (with bundles, their shafts too), bounding-sphere tests for the grid
@@ -37,12 +37,16 @@ def main() -> None:
     ap.add_argument("--spp", type=int, default=3)
     ap.add_argument("--light", type=float, nargs=4, help="centre and radius (also HVK_PROBE_LIGHT)")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--register", choices=["box", "sphere"], default="box",
+                    help="list an object in the cells its sphere's box meets, or only those its sphere meets")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     w, h = args.res
     lambdas = [float(v) for v in args.lambdas.split(",")]
     if args.light:
         os.environ["HVK_PROBE_LIGHT"] = " ".join(str(v) for v in args.light)
+    if args.register == "sphere":
+        os.environ["HVK_PROBE_GRID_REGISTER"] = "sphere"
     rows = []
     for step in [int(s) for s in args.steps.split(",")]:
         scene = thesis_scene(step)
@@ -89,6 +93,7 @@ def main() -> None:
                          "spp": args.spp, "light": " ".join(f"{v:g}" for v in scene.light.center),
                          "variant": name.split(" ")[0] + (" " + name.split(" ")[1] if name.startswith("bvh") else ""),
                          "cells_per_object": name.split(" ")[1] if name.startswith("grid") else "",
+                         "register": args.register if name.startswith("grid") else "",
                          "rounds": args.rounds, "frames": 3, "shadow_ms": med, "shadow_ms_vs_bvh_bundle": med / base,
                          "frame_ms": float(np.median(frames[name])), **info[name],
                          "commit": source_commit(), "date": utc_now()})
