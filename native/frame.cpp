@@ -106,7 +106,6 @@ void bind_scene(const SceneBuffers& scene, uint32_t accel, Resources& r) {
         r.buffer(HVK_BINDING_BVH_IDS, scene.bvh->ids.buffer);
         r.texels(HVK_BINDING_BVH_TEXELS, scene.bvh->node_texels);
     }
-    if (accel == HVK_ACCEL_SPHERES) r.texels(HVK_BINDING_BVH_TEXELS, scene.object_texels);  // PROBE
     if (accel == HVK_ACCEL_RAYQUERY) {
         r.accel(HVK_BINDING_TLAS, scene.ray_query->top.get());
         r.buffer(HVK_BINDING_BVH_IDS, scene.ray_query->ids.buffer);

@@ -1,9 +1,4 @@
-#include <cstdio>
-#include <cstdlib>
-#include <algorithm>
-#include <cmath>
 #include "scene.hpp"
-#include "light_backfaces.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -137,123 +132,19 @@ HostScene prepare_scene(const Context& ctx, const float* positions, const float*
     return host;
 }
 
-// PROBE: a uniform grid over the objects' bounding spheres (all but object 0, the enclosure),
-// appended to the object records: [K] lo + dims, [K+1] cell size + list base, [K+2 ..] one record
-// a cell (range.x first listed record, range.y count), then the listed objects' copies.
-static float sph(const Object& o, int a) { return a == 0 ? o.sphere.x : a == 1 ? o.sphere.y : a == 2 ? o.sphere.z : o.sphere.w; }
-static std::vector<Object> probe_grid_records(const std::vector<Object>& objects, const std::vector<uint32_t>& kept_count) {
-    std::vector<Object> out = objects;
-    const size_t K = objects.size();
-    float lo[3] = {1e30f, 1e30f, 1e30f}, hi[3] = {-1e30f, -1e30f, -1e30f};
-    for (size_t k = 1; k < K; ++k)
-        for (int a = 0; a < 3; ++a) {
-            lo[a] = std::min(lo[a], sph(objects[k], a) - sph(objects[k], 3));
-            hi[a] = std::max(hi[a], sph(objects[k], a) + sph(objects[k], 3));
-        }
-    const char* env = std::getenv("HVK_PROBE_GRID_LAMBDA");
-    const double lambda = env ? std::atof(env) : 1.0;
-    uint32_t dims[3] = {1, 1, 1};
-    float cs[3] = {1, 1, 1};
-    if (K > 1) {
-        double size[3], vol = 1;
-        for (int a = 0; a < 3; ++a) {
-            lo[a] -= 1e-4f * (hi[a] - lo[a]) + 1e-6f;
-            hi[a] += 1e-4f * (hi[a] - lo[a]) + 1e-6f;
-            size[a] = hi[a] - lo[a];
-            vol *= size[a];
-        }
-        const double cell = std::cbrt(vol / (lambda * double(K - 1)));
-        for (int a = 0; a < 3; ++a) {
-            dims[a] = std::max<uint32_t>(1, static_cast<uint32_t>(std::ceil(size[a] / cell)));
-            cs[a] = static_cast<float>(size[a] / dims[a]);
-        }
-    }
-    const size_t cells = size_t(dims[0]) * dims[1] * dims[2];
-    std::vector<std::vector<uint32_t>> lists(cells);
-    for (size_t k = 1; k < K && K > 1; ++k) {
-        int c0[3], c1[3];
-        for (int a = 0; a < 3; ++a) {
-            const float slack = 1e-3f * cs[a];
-            c0[a] = std::clamp(int(std::floor((sph(objects[k], a) - sph(objects[k], 3) - slack - lo[a]) / cs[a])), 0, int(dims[a]) - 1);
-            c1[a] = std::clamp(int(std::floor((sph(objects[k], a) + sph(objects[k], 3) + slack - lo[a]) / cs[a])), 0, int(dims[a]) - 1);
-        }
-        const bool by_sphere = std::getenv("HVK_PROBE_GRID_REGISTER") != nullptr;
-        for (int z = c0[2]; z <= c1[2]; ++z)
-            for (int y = c0[1]; y <= c1[1]; ++y)
-                for (int x = c0[0]; x <= c1[0]; ++x) {
-                    if (by_sphere) {  // only the cells the sphere (plus the slack) meets
-                        const int at[3] = {x, y, z};
-                        double gap2 = 0;
-                        for (int a = 0; a < 3; ++a) {
-                            const double clo = lo[a] + double(at[a]) * cs[a], chi = clo + cs[a];
-                            const double p = sph(objects[k], a);
-                            const double g = p < clo ? clo - p : (p > chi ? p - chi : 0.0);
-                            gap2 += g * g;
-                        }
-                        const double reach = sph(objects[k], 3) + 1e-3 * std::max({cs[0], cs[1], cs[2]});
-                        if (gap2 > reach * reach) continue;
-                    }
-                    lists[x + size_t(dims[0]) * (y + size_t(dims[1]) * z)].push_back(uint32_t(k));
-                }
-    }
-    const uint32_t cell_base = uint32_t(K + 2);
-    uint32_t list_at = uint32_t(cell_base + cells);
-    out.push_back({{lo[0], lo[1], lo[2], 0}, {dims[0], dims[1], dims[2], cell_base}});
-    out.push_back({{cs[0], cs[1], cs[2], 0}, {list_at, 0, 0, 0}});
-    size_t entries = 0;
-    for (size_t c = 0; c < cells; ++c) {
-        out.push_back({{0, 0, 0, 0}, {list_at, uint32_t(lists[c].size()), 0, 0}});
-        list_at += uint32_t(lists[c].size());
-        entries += lists[c].size();
-    }
-    for (size_t c = 0; c < cells; ++c)
-        for (uint32_t k : lists[c]) {
-            Object o = objects[k];
-            o.range.y = kept_count[k];
-            out.push_back(o);
-        }
-    std::fprintf(stderr, "probe grid: %u x %u x %u cells, %zu entries for %zu objects\n", dims[0], dims[1], dims[2],
-                 entries, K - 1);
-    return out;
-}
-
 std::unique_ptr<SceneBuffers> upload_scene(const Context& ctx, HostScene&& host) {
     const std::vector<TriShading>& shading = host.shading;
     const std::vector<Object>& objects = host.objects;
     const uint32_t triangle_count = static_cast<uint32_t>(host.triangles.size());
     const VkDeviceSize triangle_bytes = VkDeviceSize(triangle_count) * sizeof(ShadowTriangle);
     auto scene = std::make_unique<SceneBuffers>();
-    // PROBE: each object's light-facing triangles first (the thesis light unless HVK_PROBE_LIGHT
-    // "x y z r"), the grid's copies of it counting only those.
-    std::array<float, 4> probe_light{0.8f, 4.2f, -2.0f, 0.35f};
-    if (const char* e = std::getenv("HVK_PROBE_LIGHT"))
-        std::sscanf(e, "%f %f %f %f", &probe_light[0], &probe_light[1], &probe_light[2], &probe_light[3]);
-    std::vector<ShadowTriangle> reordered = host.triangles;
-    std::vector<uint32_t> kept_count(objects.size(), 0);
-    const bool prune = std::getenv("HVK_PROBE_NO_PRUNE") == nullptr;
-    for (size_t k = 1; k < objects.size(); ++k) {
-        const uint32_t first = objects[k].range.x, count = objects[k].range.y;
-        std::vector<uint32_t> kept = prune ? light_facing_triangles(host.triangles, first, count, probe_light)
-                                           : std::vector<uint32_t>();
-        if (!prune) for (uint32_t i = first; i < first + count; ++i) kept.push_back(i);
-        std::vector<char> is_kept(count, 0);
-        for (uint32_t i : kept) is_kept[i - first] = 1;
-        uint32_t at = first;
-        for (uint32_t i : kept) reordered[at++] = host.triangles[i];
-        for (uint32_t i = 0; i < count; ++i)
-            if (!is_kept[i]) reordered[at++] = host.triangles[first + i];
-        kept_count[k] = uint32_t(kept.size());
-    }
     scene->triangles =
-        make_uploaded_buffer(ctx, reordered.data(), triangle_bytes,
+        make_uploaded_buffer(ctx, host.triangles.data(), triangle_bytes,
                              VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
     scene->triangle_texels = make_texel_view(ctx, scene->triangles);
     scene->triangle_texels_whole = texel_view_whole(ctx, scene->triangles);
-    std::vector<Object> records = probe_grid_records(objects, kept_count);
     scene->objects =
-        make_uploaded_buffer(ctx, records.data(), records.size() * sizeof(Object),
-                             VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT);
-    scene->object_texels = make_texel_view(ctx, scene->objects);
+        make_uploaded_buffer(ctx, objects.data(), objects.size() * sizeof(Object), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     scene->tri_shading = make_uploaded_buffer(ctx, shading.data(), shading.size() * sizeof(TriShading),
                                               VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     scene->triangle_count = triangle_count;

@@ -26,7 +26,6 @@ struct SceneBuffers {
     UniqueBufferView triangle_texels;  // the same as RGBA32F texels (HVK_FETCH_TEXEL)
     bool triangle_texels_whole = false;
     Buffer objects;      // Object per object: bounding spheres and triangle ranges
-    UniqueBufferView object_texels;  // PROBE: the same as RGBA32F texels, two a record
     Buffer tri_shading;  // TriShading per triangle: primary-ray shading at the hit
     uint32_t triangle_count = 0;
     uint32_t object_count = 0;
