@@ -8,7 +8,7 @@ shallowest blocking leaf). An unblocked ray's walk tests every box whose parent 
 order and with any early exit, so only another tree or cheaper tests can make it cheaper.
 --cache-out: how many blocked rays occluder caches of other rays' blockers would answer.
 --order-out: a fixed child order fitted to a sample of the rays, and what it does on others.
---lanes-out: the walks' SIMD use had their rays been dealt to the 8 lanes of a vector in other ways.
+--lanes-out: the walks' SIMD use had their rays been dealt to a subgroup's lanes in other ways.
 
     .venv/bin/python scripts/walk_profile.py --step 10 --res 640x480 --spp 3 --out results/walk-profile-step10.csv
 """
@@ -112,6 +112,7 @@ def cache_rows(
 LANES_COLUMNS = ["device", "driver", "width", "height", "step", "spp", "light", "grouping", "key_known",
                  "lane_use", "vector_steps_vs_shadow_pass", "device_walk_lane_use", "commit", "date"]  # fmt: skip
 
+
 def lane_rows(boxes: I64, lanes: int) -> list[dict[str, object]]:
     """The SIMD use of the frame's walks (box tests over lane-slots), had their rays been dealt to
     the `lanes` lanes of a subgroup in other ways. boxes: (H, W, S) each ray's box tests, 0 for a ray
@@ -150,9 +151,9 @@ def lane_rows(boxes: I64, lanes: int) -> list[dict[str, object]]:
     ]  # fmt: skip
     base = ways[0][2]
     return [
-        {"grouping": name, "key_known": known, "lane_use": total / max(slots, 1),
-         "vector_steps_vs_shadow_pass": slots / max(base, 1)}
-        for name, known, slots in ways
+        {"grouping": name, "key_known": known, "lane_use": total / max(taken, 1),
+         "vector_steps_vs_shadow_pass": taken / max(base, 1)}
+        for name, known, taken in ways
     ]  # fmt: skip
 
 

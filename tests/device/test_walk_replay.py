@@ -2,8 +2,8 @@
 (hybrid_vk/references/walk.py): the same tree, the rays the float64 mirror rebuilds from the
 device's G-buffer, the box tests and triangle tests of every walk summed, and every pixel's blocked
 count, and the lane-slots the walks take (walk_slots: the subgroup waits for its slowest lane at
-every sample). The replay's slab test runs in float64 without the shader's outward scaling and its leaves
-use Moller-Trumbore, so a ray that grazes a box or an edge within float32 rounding may count
+every sample). The replay's slab test runs in float64 without the shader's outward scaling and its
+leaves use Moller-Trumbore, so a ray that grazes a box or an edge within float32 rounding may count
 differently. Measured: the box tests equal in every case here, the triangle tests equal but for 6
 of 136 697 (step 5, sobol); 2 box tests in 22.9 million at step 10, 640x480 (docs/results.md,
 "Where the walks' box tests go")."""
