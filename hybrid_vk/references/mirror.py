@@ -275,25 +275,33 @@ def _edges(triangles: npt.ArrayLike) -> tuple[F64, F64, F64]:
     return tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
 
 
-def _segment_t(o: F64, d: F64, v0: F64, e1: F64, e2: F64) -> F64:
-    """(R, T) Moller-Trumbore distances; NaN where intersect.glsl's barycentric tests reject.
+def mt_distance(o: F64, d: F64, v0: F64, e1: F64, e2: F64) -> F64:
+    """Moller-Trumbore distances t of segments o + t d against triangles v0 + u e1 + v e2, NaN where
+    intersect.glsl's barycentric tests reject. The leading axes broadcast (the last is xyz): rays
+    (R, 1, 3) against triangles (1, T, 3) give (R, T), and rows against rows give one t a row.
 
-    Written per component so every temporary is one (R, T) array, not (R, T, 3).
+    Written per component so every temporary has the broadcast shape, not that shape times 3.
     """
-    dx, dy, dz = (d[:, k, None] for k in range(3))
-    ax, ay, az = (e1[None, :, k] for k in range(3))
-    bx, by, bz = (e2[None, :, k] for k in range(3))
+    dx, dy, dz = (d[..., k] for k in range(3))
+    ax, ay, az = (e1[..., k] for k in range(3))
+    bx, by, bz = (e2[..., k] for k in range(3))
     px, py, pz = dy * bz - dz * by, dz * bx - dx * bz, dx * by - dy * bx  # p = d x e2
     det = ax * px + ay * py + az * pz
     nonzero = det != 0.0  # exact test, like the shader: no epsilon
     inv = 1.0 / np.where(nonzero, det, 1.0)
-    sx, sy, sz = (o[:, k, None] - v0[None, :, k] for k in range(3))
+    sx, sy, sz = (o[..., k] - v0[..., k] for k in range(3))
     u = (sx * px + sy * py + sz * pz) * inv
     qx, qy, qz = sy * az - sz * ay, sz * ax - sx * az, sx * ay - sy * ax  # q = s x e1
     v = (dx * qx + dy * qy + dz * qz) * inv
     t = (bx * qx + by * qy + bz * qz) * inv
     inside = nonzero & (u >= 0.0) & (u <= 1.0) & (v >= 0.0) & (u + v <= 1.0)
-    return np.where(inside, t, np.nan)
+    distance: F64 = np.where(inside, t, np.nan)
+    return distance
+
+
+def _segment_t(o: F64, d: F64, v0: F64, e1: F64, e2: F64) -> F64:
+    """(R, T) Moller-Trumbore distances of R rays against T triangles (mt_distance)."""
+    return mt_distance(o[:, None], d[:, None], v0[None], e1[None], e2[None])
 
 
 def _chunks(n: int, size: int) -> Iterator[tuple[int, int]]:

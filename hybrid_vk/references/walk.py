@@ -17,7 +17,7 @@ import numpy.typing as npt
 from ..constants import value
 from ..native import FrameConfig, build_bvh, thread_bvh
 from ..scene import Scene
-from .mirror import frame_segments
+from .mirror import frame_segments, mt_distance
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
@@ -174,18 +174,11 @@ def segment_hits(o: F64, d: F64, tri: F64) -> npt.NDArray[np.bool_]:
 
 
 def segment_t(o: F64, d: F64, tri: F64) -> F64:
-    """Moller-Trumbore, per row: the t in (0, 1) where o + t d crosses triangle tri, else inf."""
-    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    p = np.cross(d, e2)
-    det = np.einsum("ij,ij->i", e1, p)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / det
-        s = o - tri[:, 0]
-        u = np.einsum("ij,ij->i", s, p) * inv
-        q = np.cross(s, e1)
-        v = np.einsum("ij,ij->i", d, q) * inv
-        t = np.einsum("ij,ij->i", e2, q) * inv
-    crosses = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t < 1)
+    """Moller-Trumbore, per row (the mirror's test, mt_distance): the t in (0, 1) where o + t d
+    crosses triangle tri, else inf."""
+    t = mt_distance(o, d, tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    with np.errstate(invalid="ignore"):
+        crosses = (t > 0) & (t < 1)  # NaN (rejected) compares false
     return np.where(crosses, t, np.inf)
 
 
