@@ -35,8 +35,8 @@ from hybrid_vk.references.walk import (
     I64,
     Tree,
     enters,
-    frame_rays,
     light_facing,
+    rendered_rays,
     replay,
     slab_inverse,
     threaded_tree,
@@ -231,11 +231,7 @@ def device_frame(scene: Scene, width: int, height: int, spp: int) -> tuple[str, 
     with Renderer() as r:
         device, driver = r.device.name, r.device.driver
         upload(r, scene)
-        cfg = frame_config(scene, width, height, spp=spp, accel="bvh", traversal="ray")
-        r.configure(cfg)
-        r.render(1)
-        position, normal = r.read_gbuffer()
-    rays = frame_rays(cfg, scene, position, normal)
+        rays = rendered_rays(r, scene, frame_config(scene, width, height, spp=spp, accel="bvh", traversal="ray"))
     return device, driver, rays.o[rays.cast], rays.d[rays.cast]
 
 

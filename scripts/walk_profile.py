@@ -35,7 +35,7 @@ from hybrid_vk.references.walk import (
     dealt,
     dispatch_order,
     enters,
-    frame_rays,
+    rendered_rays,
     replay,
     segment_hits,
     slab_inverse,
@@ -252,13 +252,10 @@ def main(argv: list[str] | None = None) -> int:
         device, driver, subgroup = r.device.name, r.device.driver, r.device.subgroup_size
         upload(r, scene)
         cfg = frame_config(scene, width, height, spp=args.spp, accel="bvh", traversal="ray")
-        r.configure(cfg)
-        r.render(1)
-        position, normal = r.read_gbuffer()
+        rays = rendered_rays(r, scene, cfg)
         factor = r.read_shadow()
         counts = r.count_shadow()
         stats = r.scene_stats()
-    rays = frame_rays(cfg, scene, position, normal)
     surface, origins, targets, o, d, cast = rays.surface, rays.origins, rays.targets, rays.o, rays.d, rays.cast
     # rays_cast counts a pixel's rays behind its receiver too, which walk nothing.
     device_per_ray = counts.walk_box_tests / max(int(cast.sum()), 1)

@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..constants import value
-from ..native import FrameConfig, build_bvh, thread_bvh
+from ..native import FrameConfig, Renderer, build_bvh, thread_bvh
 from ..scene import Scene
 from .mirror import frame_segments, mt_distance
 
@@ -151,6 +151,16 @@ def frame_rays(cfg: FrameConfig, scene: Scene, position: npt.ArrayLike, normal: 
     o = np.repeat(origins, cfg.spp, axis=0)
     d = (targets - origins[:, None, :]).reshape(-1, 3)
     return FrameRays(surface, origins, targets, o, d, ~behind.reshape(-1))
+
+
+def rendered_rays(renderer: Renderer, scene: Scene, cfg: FrameConfig) -> FrameRays:
+    """One frame of cfg on the renderer (the scene uploaded), and the frame's shadow segments
+    rebuilt from its G-buffer. The renderer stays configured, so the frame's shadow factor and its
+    counting pass can be read after."""
+    renderer.configure(cfg)
+    renderer.render(1)
+    position, normal = renderer.read_gbuffer()
+    return frame_rays(cfg, scene, position, normal)
 
 
 def slab_inverse(d: F64) -> F64:

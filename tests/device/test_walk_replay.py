@@ -15,7 +15,7 @@ import pytest
 
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.native import Renderer
-from hybrid_vk.references.walk import frame_rays, replay, threaded_tree, walk_slots
+from hybrid_vk.references.walk import rendered_rays, replay, threaded_tree, walk_slots
 from hybrid_vk.scene import thesis_scene
 
 TOLERANCE = 5e-4  # of the totals: about 10 times the largest difference measured (4.4e-5)
@@ -26,15 +26,12 @@ def test_walk_counts_equal_a_host_replay(renderer: Renderer, step: int, sampler:
     scene = thesis_scene(step)
     upload(renderer, scene)
     cfg = frame_config(scene, 96, 72, spp=spp, sampler=sampler, accel="bvh", traversal="ray")
-    renderer.configure(cfg)
-    renderer.render(1)
-    position, normal = renderer.read_gbuffer()
+    rays = rendered_rays(renderer, scene, cfg)
     factor = renderer.read_shadow()
     counts = renderer.count_shadow()
     tree = threaded_tree(scene)
     assert renderer.scene_stats().bvh_nodes == tree.nodes
 
-    rays = frame_rays(cfg, scene, position, normal)
     walk = replay(tree, rays.o[rays.cast], rays.d[rays.cast])
     stopped = walk["boxes_stopped"] >= 0
 
