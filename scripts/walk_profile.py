@@ -32,9 +32,9 @@ from hybrid_vk.references.walk import (
     F64,
     I64,
     Tree,
-    dealt,
     dispatch_order,
     enters,
+    lane_slots,
     rendered_rays,
     replay,
     segment_hits,
@@ -122,10 +122,6 @@ def lane_rows(boxes: I64, lanes: int) -> list[dict[str, object]]:
     tile = value("HVK_LOCAL_SIZE") ** 2
     if tile % lanes:
         raise ValueError(f"a tile of {tile} pixels is not whole subgroups of {lanes}")
-
-    def slots(items: I64) -> int:  # pixels (N, S), one walk a sample, or rays (N,), one walk each, in lane order
-        return lanes * int(dealt(items, lanes).max(axis=1).sum())
-
     pixels = dispatch_order(boxes)
     total = int(pixels.sum())
     tiles = pixels.reshape(-1, tile, pixels.shape[1])
@@ -137,17 +133,17 @@ def lane_rows(boxes: I64, lanes: int) -> list[dict[str, object]]:
         ("neighbouring pixels of a row, a walk per sample (the shadow pass)", "before the frame",
          walk_slots(boxes, lanes)),
         ("neighbouring pixels of a row, each lane's samples in one stream", "before the frame",
-         slots(pixels.sum(axis=1))),
+         lane_slots(pixels.sum(axis=1), lanes)),
         ("every walking ray, compacted in pixel order", "before the walks (a compaction pass)",
-         slots(walked)),
+         lane_slots(walked, lanes)),
         ("pixels ordered by their box tests, within each tile", "the previous frame (a static view)",
-         slots(tiles_by_cost)),
+         lane_slots(tiles_by_cost, lanes)),
         ("pixels ordered by their box tests, the whole frame", "the previous frame (a static view)",
-         slots(by_cost)),
+         lane_slots(by_cost, lanes)),
         ("rays ordered by their box tests, within each tile", "only after the walks (a bound)",
-         sum(slots(np.sort(t.reshape(-1))[::-1]) for t in tiles)),
+         sum(lane_slots(np.sort(t.reshape(-1))[::-1], lanes) for t in tiles)),
         ("rays ordered by their box tests, the whole frame", "only after the walks (a bound)",
-         slots(np.sort(walked)[::-1])),
+         lane_slots(np.sort(walked)[::-1], lanes)),
     ]  # fmt: skip
     base = ways[0][2]
     return [

@@ -139,11 +139,18 @@ def dealt(items: I64, lanes: int) -> I64:
     return groups
 
 
+def lane_slots(items: I64, lanes: int) -> int:
+    """The lane-slots walks take with items dealt to subgroups in order: pixels (N, S), a walk a
+    sample, or rays (N,), a walk each; each walk a subgroup runs lasts as long as its slowest lane's.
+    items: box tests, 0 where nothing walks."""
+    return lanes * int(dealt(items, lanes).max(axis=1).sum())
+
+
 def walk_slots(boxes: I64, lanes: int) -> int:
     """The lane-slots the shadow pass's per-ray walks take (the counting pass's walk_slots): each
     lane casts its pixel's samples in turn, and at each sample the subgroup walks until its slowest
     lane is done. boxes: (H, W, S) each ray's box tests, 0 where a ray does not walk."""
-    return lanes * int(dealt(dispatch_order(boxes), lanes).max(axis=1).sum())
+    return lane_slots(dispatch_order(boxes), lanes)
 
 
 def frame_rays(cfg: FrameConfig, scene: Scene, position: npt.ArrayLike, normal: npt.ArrayLike) -> FrameRays:
