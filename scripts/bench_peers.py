@@ -160,7 +160,6 @@ class StepRun:
     scene: Scene
     cfg: FrameConfig
     ours: dict[str, Renderer]
-    first_frame_ms: dict[str, float]
     position: np.ndarray
     ours_shadow: np.ndarray
     counts: TestCounts
@@ -174,7 +173,7 @@ class StepRun:
     primary: peers.Rays
     tracers: list[peers.Tracer]
     queries: dict[str, tuple[peers.Query, peers.Query]]
-    first_ms: dict[str, float]
+    first_ms: dict[str, float]  # by tool: our first frame, a peer's first shadow query (JIT included)
     answers: dict[str, tuple[object, object]]
     times: dict[str, Times]
 
@@ -184,14 +183,14 @@ def prepare_step(ours: dict[str, Renderer], step: int, args: argparse.Namespace)
     same rays."""
     width, height = args.res
     scene = thesis_scene(step, args.seed)
-    first_frame_ms: dict[str, float] = {}
+    first_ms: dict[str, float] = {}
     cfg = frame_config(scene, width, height, spp=args.spp, accel="bvh", seed=args.seed, skips=args.skips)
     for mode, renderer in ours.items():
         upload(renderer, scene)
         # each mode with its own defaults (bvh's bundle traversal is not the driver's)
         renderer.configure(cfg if mode == "bvh" else frame_config(scene, width, height, spp=args.spp, accel=mode,
                                                                   seed=args.seed, skips=args.skips))  # fmt: skip
-        first_frame_ms[tool_name(mode)] = float(renderer.render(1).wall_ms[0])  # includes lavapipe's JIT
+        first_ms[tool_name(mode)] = float(renderer.render(1).wall_ms[0])  # includes lavapipe's JIT
         if args.warmup:
             renderer.render(args.warmup)
     r = ours["bvh"]
@@ -213,7 +212,6 @@ def prepare_step(ours: dict[str, Renderer], step: int, args: argparse.Namespace)
 
     tracers: list[peers.Tracer] = []
     queries: dict[str, tuple[peers.Query, peers.Query]] = {}
-    first_ms: dict[str, float] = {}
     answers: dict[str, tuple[object, object]] = {}
     for name in args.peers:
         tracer = peers.make_tracer(name, scene.vertices, scene.faces, threads=args.threads)
@@ -227,7 +225,7 @@ def prepare_step(ours: dict[str, Renderer], step: int, args: argparse.Namespace)
         tracers.append(tracer)
         queries[name] = (occ, hit)
     times = {name: Times() for name in [*map(tool_name, ours), *args.peers]}
-    return StepRun(step, scene, cfg, ours, first_frame_ms, position, ours_shadow, counts, stats, applied, surface,
+    return StepRun(step, scene, cfg, ours, position, ours_shadow, counts, stats, applied, surface,
                    origins, targets, behind, shadow_rays, primary, tracers, queries, first_ms, answers,
                    times)  # fmt: skip
 
@@ -281,7 +279,7 @@ def step_rows(run: StepRun, args: argparse.Namespace, stamp: dict[str, str]) -> 
         "cores_busy": _median(ours.cores),  # over the whole frame
         "rays_cast": run.counts.rays_cast,
         "build_ms": run.stats.bvh_build_ms,
-        "first_query_ms": run.first_frame_ms[tool_name("bvh")],
+        "first_query_ms": run.first_ms[tool_name("bvh")],
         "shadow_ms": _median(ours.shadow),
         "shadow_ms_min": min(ours.shadow),
         "shadow_ms_max": max(ours.shadow),
@@ -307,7 +305,7 @@ def step_rows(run: StepRun, args: argparse.Namespace, stamp: dict[str, str]) -> 
             **base, "tool": name, "version": f"accel {mode}, skips {applied}",
             "threads": ours_row["threads"], "cores_busy": _median(tm.cores), "rays_cast": counted.rays_cast,
             "build_ms": other.scene_stats().as_build_ms if mode == "rayquery" else other.scene_stats().bvh_build_ms,
-            "first_query_ms": run.first_frame_ms[name], "shadow_ms": _median(tm.shadow),
+            "first_query_ms": run.first_ms[name], "shadow_ms": _median(tm.shadow),
             "shadow_ms_min": min(tm.shadow), "shadow_ms_max": max(tm.shadow), "mrays_per_s": mrays,
             "primary_ms": _median(tm.primary), "frame_ms": _median(tm.frame), "fps": fps,
             "mrays_vs_ours": mrays / ours_mrays, "fps_vs_ours": fps / ours_fps,
@@ -401,17 +399,15 @@ def main(argv: list[str] | None = None) -> int:
             runs: list[StepRun] = []
             for step in (int(s) for s in args.steps):
                 print(f"step {step} ...", file=sys.stderr, flush=True)
-                ours: dict[str, Renderer] = {}
-                for mode in ["bvh", *modes]:
-                    renderer = _open_renderer(args.device)
-                    opened.append(renderer)
-                    if mode == "rayquery" and not renderer.device.ray_query:
-                        opened.pop().close()
-                        if not runs:
-                            print(f"bench_peers: {renderer.device.name} has no ray queries: ours is bvh only",
-                                  file=sys.stderr)  # fmt: skip
-                        continue
-                    ours[mode] = renderer
+                bvh = _open_renderer(args.device)
+                opened.append(bvh)
+                if "rayquery" in modes and not bvh.device.ray_query:  # the same device for every step
+                    print(f"bench_peers: {bvh.device.name} has no ray queries: ours is bvh only", file=sys.stderr)
+                    modes.remove("rayquery")
+                ours: dict[str, Renderer] = {"bvh": bvh}
+                for mode in modes:
+                    ours[mode] = _open_renderer(args.device)
+                    opened.append(ours[mode])
                 runs.append(prepare_step(ours, step, args))
             for _ in range(args.reps):  # interleaved: load drift hits every step and tool alike
                 for run in runs:
