@@ -56,7 +56,7 @@ hvk_shader(shadow_map_pcss_comp shadow_map.comp vulkan1.1 HVK_VARIANT_SHADOWS=3)
 # the buffers it binds), each again with HVK_FP64, the watertight test's double-precision
 # tie-break for devices with shaderFloat64 (a module that declares Float64 may only run where it
 # is enabled).
-set(HVK_ACCELS none spheres bvh rayquery)  # in HVK_ACCEL_* order
+set(HVK_ACCELS none spheres bvh rayquery grid)  # in HVK_ACCEL_* order
 # The shadow pass again with HVK_SHADOW_AUX, the outputs a denoiser reads (only its frames run it).
 foreach(pass primary shadow)
   set(value 0)
@@ -80,7 +80,7 @@ option(HVK_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer"
 add_library(hybridvk SHARED
   native/accel_structure.cpp native/api.cpp native/binding_table.cpp native/buffers.cpp native/bvh.cpp native/bvh_cache.cpp native/bvh_thread.cpp
   native/backfaces.cpp native/camera.cpp native/check.cpp native/config.cpp native/context.cpp native/enclosure.cpp
-  native/light_backfaces.cpp
+  native/grid.cpp native/light_backfaces.cpp
   native/frame.cpp native/loop_probe.cpp native/pass.cpp native/pass_composite.cpp native/pass_denoise.cpp
   native/pass_primary.cpp
   native/pass_map.cpp native/pass_map_lookup.cpp native/pass_raster.cpp native/pass_shadow.cpp native/pipelines.cpp

@@ -18,7 +18,7 @@ layout(set = 0, binding = HVK_BINDING_PHONG, rgba32f) uniform writeonly image2D 
 layout(set = 0, binding = HVK_BINDING_AMBIENT, rgba32f) uniform writeonly image2D g_ambient;
 // Per-triangle shading record: [0] geometric normal, [1] albedo (native/layouts.hpp TriShading).
 layout(set = 0, binding = HVK_BINDING_TRI_SHADING, std430) readonly buffer TriShading { vec4 tri_shading[]; };
-#if HVK_VARIANT_ACCEL >= 2  // HVK_ACCEL_BVH, _RAYQUERY: hits name triangles in the structure's order
+#if HVK_VARIANT_ACCEL >= 2  // HVK_ACCEL_BVH, _RAYQUERY, _GRID: hits name triangles in the structure's order
 layout(set = 0, binding = HVK_BINDING_BVH_IDS, std430) readonly buffer BvhIds { uint bvh_ids[]; };
 #endif
 void main() {

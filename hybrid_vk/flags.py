@@ -189,9 +189,9 @@ FLAGS = (
     Flag("denoise_mu", "the denoiser's strength (> 0, default 2): larger is narrower, less bias, more noise",
          positive_float("--denoise-mu"), metavar="MU", sweep=float_list("--denoise-mu"), sweep_default=[2.0],
          sweep_help="strengths each denoiser sweeps (default 2)"),
-    Flag("skips", f"work skips: 'auto' (bvh: {','.join(DEFAULT_SKIPS['bvh'])}; rayquery: "
+    Flag("skips", f"work skips: 'auto' (bvh and grid: {','.join(DEFAULT_SKIPS['bvh'])}; rayquery: "
          f"{','.join(DEFAULT_SKIPS['rayquery'])}; none and spheres: none, as the thesis), 'none', or a list of "
-         f"{','.join(SKIPS)} (lit: spheres and bvh only; lightbackfaces: bvh only)", skips),
+         f"{','.join(SKIPS)} (lit: spheres, bvh and grid only; lightbackfaces: bvh and grid only)", skips),
 )  # fmt: skip
 FIELDS = {f.field for f in FLAGS} | {"accel"}  # accel: each verb's own flag (a list, one, or auto)
 

@@ -165,6 +165,11 @@ class _SceneStats(ctypes.Structure):
         ("occluded_skip_applied", ctypes.c_uint32),
         ("light_backface_skip_applied", ctypes.c_uint32),
         ("bvh_light_backfaces", ctypes.c_uint32),
+        ("grid_build_ms", ctypes.c_double),
+        ("grid_cells", ctypes.c_uint32),
+        ("grid_references", ctypes.c_uint32),
+        ("grid_bytes", ctypes.c_uint64),
+        ("grid_light_backfaces", ctypes.c_uint32),
     ]
 
 
@@ -536,8 +541,13 @@ class SceneStats:
     backface_skip_applied: int  # the raster pass culls back faces (closed meshes seen from outside)
     occluded_objects: int  # objects the raster pass leaves out as hidden from the eye (the occluded skip)
     occluded_skip_applied: int  # the raster pass runs the occluded skip (never with primary rays)
-    light_backface_skip_applied: int  # the shadow BVH leaves out the faces the light ball is wholly behind
-    bvh_light_backfaces: int  # how many faces it leaves out
+    light_backface_skip_applied: int  # the shadow BVH or grid leaves out the faces the light ball is wholly behind
+    bvh_light_backfaces: int  # how many faces the BVH leaves out
+    grid_build_ms: float  # the grid (--accel grid), 0 until one is made
+    grid_cells: int
+    grid_references: int  # object entries over all cells
+    grid_bytes: int
+    grid_light_backfaces: int  # how many faces the grid's references leave out
 
     @property
     def skipped_faces(self) -> str:

@@ -18,12 +18,14 @@ from dataclasses import asdict, dataclass
 # only pixels where a back face ties the front one within the depth buffer's resolution) and leave
 # out the objects the host proves hidden (results/occluded-skip-ab.csv: 0.60x the raster pass and
 # 0.89x the frame at step 10; bit-identical). bvh's shadow tree also leaves out the faces of closed
-# meshes that the whole light ball lies behind (native/light_backfaces.hpp; exact).
+# meshes that the whole light ball lies behind (native/light_backfaces.hpp; exact); grid, whose
+# references run over the same faces, skips as bvh does.
 DEFAULT_SKIPS: dict[str, tuple[str, ...]] = {
     "none": (),
     "spheres": (),
     "bvh": ("enclosure", "backfaces", "occluded", "lightbackfaces"),
     "rayquery": ("enclosure", "backfaces", "occluded"),
+    "grid": ("enclosure", "backfaces", "occluded", "lightbackfaces"),
 }
 
 

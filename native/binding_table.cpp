@@ -40,6 +40,7 @@ constexpr BindingKind kTable[] = {
     {HVK_BINDING_DENOISED, VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, "denoised shadow factor"},
     {HVK_BINDING_DENOISE_A, VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, "denoiser stage A"},
     {HVK_BINDING_DENOISE_B, VK_DESCRIPTOR_TYPE_STORAGE_IMAGE, "denoiser stage B"},
+    {HVK_BINDING_GRID_TEXELS, VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, "grid texels"},
 };
 static_assert(sizeof kTable / sizeof kTable[0] == HVK_BINDING_COUNT, "one table entry per HVK_BINDING_*");
 constexpr bool in_order() {

@@ -93,7 +93,7 @@ void check_config(const hvk_config& c, const hvk_device_info& info) {
         if (c.*e.field >= e.count) bad("unknown " + std::string(e.name) + " " + std::to_string(c.*e.field));
     if (c.skips & ~HVK_ALL_SKIPS) bad("unknown skip bits " + std::to_string(c.skips));
     if ((c.skips & HVK_SKIP_LIT) && (c.accel == HVK_ACCEL_NONE || c.accel == HVK_ACCEL_RAYQUERY))
-        bad("the certainly-lit skip needs bounds to test: accel spheres or bvh, not none or rayquery");
+        bad("the certainly-lit skip needs bounds to test: accel spheres, bvh or grid, not none or rayquery");
     if (c.accel == HVK_ACCEL_RAYQUERY && !info.ray_query)
         fail(HVK_ERROR_UNSUPPORTED, std::string(info.device_name) +
                                         " has no ray queries (VK_KHR_ray_query with VK_KHR_acceleration_structure)"
@@ -144,6 +144,11 @@ void check_config(const hvk_config& c, const hvk_device_info& info) {
 
 void check_loop_cap(const hvk_config& c, const SceneBuffers& s, bool skip_enclosure, uint32_t cap) {
     if (cap == 0 || c.accel == HVK_ACCEL_BVH || c.accel == HVK_ACCEL_RAYQUERY) return;
+    // A grid walk's iterations depend on the ray (cells passed, objects each lists): no bound
+    // short of every cell and reference, so a capped driver is refused outright.
+    if (c.accel == HVK_ACCEL_GRID)
+        fail(HVK_ERROR_UNSUPPORTED, "--accel grid needs a driver without a loop cap (this one silently ends every "
+                                    "loop after " + std::to_string(cap) + " iterations); use --accel bvh");
     const uint64_t skipped = skip_enclosure ? s.enclosure_triangles : 0;
     const uint64_t per_ray =
         c.accel == HVK_ACCEL_NONE ? s.triangle_count - skipped : s.object_count - (skip_enclosure ? 1 : 0);

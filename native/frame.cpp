@@ -93,18 +93,27 @@ void to_general_layout(VkCommandBuffer cmd, const FrameOutputs& outputs) {
                          nullptr, static_cast<uint32_t>(barriers.size()), barriers.data());
 }
 
-// What the scene provides to the passes that bind it: triangles (in BVH leaf order with a BVH),
-// objects, shading records, the BVH's nodes or the driver's structure and its ids.
+// What the scene provides to the passes that bind it: triangles (in BVH leaf order with a BVH,
+// in grid order with a grid), objects, shading records, the BVH's nodes, the grid's records or the
+// driver's structure, and the structure's ids.
 void bind_scene(const SceneBuffers& scene, uint32_t accel, Resources& r) {
-    const bool bvh = accel == HVK_ACCEL_BVH;
-    r.buffer(HVK_BINDING_TRIANGLES, bvh ? scene.bvh->triangles.buffer : scene.triangles.buffer);
-    r.texels(HVK_BINDING_TRI_TEXELS, bvh ? scene.bvh->triangle_texels : scene.triangle_texels);
+    const bool bvh = accel == HVK_ACCEL_BVH, grid = accel == HVK_ACCEL_GRID;
+    r.buffer(HVK_BINDING_TRIANGLES, bvh    ? scene.bvh->triangles.buffer
+                                    : grid ? scene.grid->triangles.buffer
+                                           : scene.triangles.buffer);
+    r.texels(HVK_BINDING_TRI_TEXELS, bvh    ? scene.bvh->triangle_texels
+                                     : grid ? scene.grid->triangle_texels
+                                            : scene.triangle_texels);
     r.buffer(HVK_BINDING_OBJECTS, scene.objects.buffer);
     r.buffer(HVK_BINDING_TRI_SHADING, scene.tri_shading.buffer);
     if (bvh) {
         r.buffer(HVK_BINDING_BVH_NODES, scene.bvh->nodes.buffer);
         r.buffer(HVK_BINDING_BVH_IDS, scene.bvh->ids.buffer);
         r.texels(HVK_BINDING_BVH_TEXELS, scene.bvh->node_texels);
+    }
+    if (grid) {
+        r.buffer(HVK_BINDING_BVH_IDS, scene.grid->ids.buffer);
+        r.texels(HVK_BINDING_GRID_TEXELS, scene.grid->record_texels);
     }
     if (accel == HVK_ACCEL_RAYQUERY) {
         r.accel(HVK_BINDING_TLAS, scene.ray_query->top.get());

@@ -17,7 +17,7 @@ constexpr double kClearMargin = 1e-3;
 }  // namespace
 
 bool light_backface_skip_exact(const hvk_config& cfg, const SceneBuffers& scene) {
-    if (!(cfg.skips & HVK_SKIP_LIGHTBACKFACES) || cfg.accel != HVK_ACCEL_BVH || cfg.primary != HVK_PRIMARY_RASTER ||
+    if (!(cfg.skips & HVK_SKIP_LIGHTBACKFACES) || (cfg.accel != HVK_ACCEL_BVH && cfg.accel != HVK_ACCEL_GRID) || cfg.primary != HVK_PRIMARY_RASTER ||
         cfg.intersect != HVK_INTERSECT_WATERTIGHT || !scene.meshes.closed_outward)
         return false;
     // The ball clear of the meshes' bounds, so every segment ends outside every mesh.

@@ -1,5 +1,5 @@
-// The light-backface skip (HVK_SKIP_LIGHTBACKFACES): the shadow BVH leaves out every face of the
-// scene's closed meshes whose plane has the whole light ball behind it.
+// The light-backface skip (HVK_SKIP_LIGHTBACKFACES): the shadow BVH (or grid) leaves out every face
+// of the scene's closed meshes whose plane has the whole light ball behind it.
 //
 // Why it is exact: a shadow segment runs from its origin to a point of the light ball. Where it
 // crosses such a face it crosses against the face's outward normal, so it enters the solid there;

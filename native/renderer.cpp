@@ -58,11 +58,25 @@ double Renderer::configure(const hvk_config& cfg) {
                                             std::to_string(ctx_.info().max_texel_buffer_elements) +
                                             "; read nodes from a storage buffer instead");
     }
+    if (cfg.accel == HVK_ACCEL_GRID) {
+        GridRecipe recipe;
+        if (light_backface_skip_exact(cfg, *scene_)) {
+            recipe.light_backfaces = true;
+            recipe.light = {cfg.light_center[0], cfg.light_center[1], cfg.light_center[2], cfg.light_radius};
+        }
+        ensure_grid(ctx_, *scene_, recipe);
+        if (!scene_->grid->record_texels_whole)
+            fail(HVK_ERROR_UNSUPPORTED, "grid of " + std::to_string(texel_count(scene_->grid->records)) +
+                                            " texels exceeds maxTexelBufferElements " +
+                                            std::to_string(ctx_.info().max_texel_buffer_elements));
+    }
     if (cfg.accel == HVK_ACCEL_RAYQUERY) ensure_ray_query(ctx_, bvh_cache_, *scene_, cfg.as_order);
     if (cfg.primary == HVK_PRIMARY_RASTER)
         ensure_raster_geometry(ctx_, *scene_, cfg, p.skip_backfaces, (cfg.skips & HVK_SKIP_OCCLUDED) != 0);
     if (cfg.shadows != HVK_SHADOWS_RAYS) ensure_map_vertices(ctx_, *scene_);
-    const bool whole = cfg.accel == HVK_ACCEL_BVH ? scene_->bvh->triangle_texels_whole : scene_->triangle_texels_whole;
+    const bool whole = cfg.accel == HVK_ACCEL_BVH    ? scene_->bvh->triangle_texels_whole
+                       : cfg.accel == HVK_ACCEL_GRID ? scene_->grid->triangle_texels_whole
+                                                     : scene_->triangle_texels_whole;
     if (cfg.triangle_fetch == HVK_FETCH_TEXEL && !whole)
         fail(HVK_ERROR_UNSUPPORTED, "the scene's triangles exceed maxTexelBufferElements " +
                                         std::to_string(ctx_.info().max_texel_buffer_elements) +
@@ -75,7 +89,8 @@ double Renderer::configure(const hvk_config& cfg) {
     skip_enclosure_ = p.skip_enclosure;
     skip_backfaces_ = p.skip_backfaces;
     skip_occluded_ = cfg.primary == HVK_PRIMARY_RASTER && scene_->raster.skip_occluded;
-    skip_light_backfaces_ = cfg.accel == HVK_ACCEL_BVH && scene_->bvh->recipe.light_backfaces;
+    skip_light_backfaces_ = (cfg.accel == HVK_ACCEL_BVH && scene_->bvh->recipe.light_backfaces) ||
+                            (cfg.accel == HVK_ACCEL_GRID && scene_->grid->recipe.light_backfaces);
     map_ = std::move(p.map);
     return pipeline_ms;
 }
@@ -126,6 +141,14 @@ hvk_scene_stats Renderer::scene_stats() const {
             out.bvh_bytes = b.bytes;
             out.bvh_reused = scene_->bvh->reused ? 1u : 0u;
             out.bvh_light_backfaces = b.light_backfaces;
+        }
+        if (scene_->grid) {
+            const GridStats& g = scene_->grid->stats;
+            out.grid_build_ms = g.build_ms;
+            out.grid_cells = g.cells;
+            out.grid_references = g.references;
+            out.grid_bytes = g.bytes;
+            out.grid_light_backfaces = g.light_backfaces;
         }
         if (scene_->ray_query) {
             out.as_build_ms = scene_->ray_query->build_ms;

@@ -1,6 +1,6 @@
 // The scene on the device: what hvk_set_scene uploads, checked, plus what the host derives from it
 // once (the enclosure's planes, the ulp origin rule's constants) and, at the first --accel bvh
-// configuration, the BVH.
+// configuration, the BVH (and at the first --accel grid one, the grid).
 #pragma once
 #include <array>
 #include <memory>
@@ -11,6 +11,7 @@
 #include "buffers.hpp"
 #include "bvh.hpp"
 #include "context.hpp"
+#include "grid.hpp"
 #include "layouts.hpp"
 #include "raster_geometry.hpp"
 
@@ -62,6 +63,7 @@ struct SceneBuffers {
     RasterGeometry raster;                          // raster_geometry.hpp ensure_raster_geometry
     std::unique_ptr<BvhBuffers> bvh;                // bvh_cache.hpp ensure_bvh
     std::unique_ptr<RayQueryStructures> ray_query;  // accel_structure.hpp ensure_ray_query
+    std::unique_ptr<GridBuffers> grid;              // grid.hpp ensure_grid
 };
 
 // Positions (count, 3 corners, xyz) as v0/v1/v2 records; a non-finite coordinate is refused,

@@ -12,6 +12,8 @@
 #include "map_vert.h"
 #include "primary_bvh_comp.h"
 #include "primary_bvh_fp64_comp.h"
+#include "primary_grid_comp.h"
+#include "primary_grid_fp64_comp.h"
 #include "primary_none_comp.h"
 #include "primary_none_fp64_comp.h"
 #include "primary_rayquery_comp.h"
@@ -24,6 +26,10 @@
 #include "shadow_bvh_comp.h"
 #include "shadow_bvh_fp64_aux_comp.h"
 #include "shadow_bvh_fp64_comp.h"
+#include "shadow_grid_aux_comp.h"
+#include "shadow_grid_comp.h"
+#include "shadow_grid_fp64_aux_comp.h"
+#include "shadow_grid_fp64_comp.h"
 #include "shadow_map_hard_comp.h"
 #include "shadow_map_pcf_comp.h"
 #include "shadow_map_pcss_comp.h"
@@ -52,15 +58,18 @@ Spirv of(const uint32_t (&words)[N]) {
 const Spirv kPrimary[HVK_ACCEL_COUNT][2] = {{of(primary_none_comp), of(primary_none_fp64_comp)},
                                             {of(primary_spheres_comp), of(primary_spheres_fp64_comp)},
                                             {of(primary_bvh_comp), of(primary_bvh_fp64_comp)},
-                                            {of(primary_rayquery_comp), of(primary_rayquery_fp64_comp)}};
+                                            {of(primary_rayquery_comp), of(primary_rayquery_fp64_comp)},
+                                            {of(primary_grid_comp), of(primary_grid_fp64_comp)}};
 const Spirv kShadow[HVK_ACCEL_COUNT][2] = {{of(shadow_none_comp), of(shadow_none_fp64_comp)},
                                            {of(shadow_spheres_comp), of(shadow_spheres_fp64_comp)},
                                            {of(shadow_bvh_comp), of(shadow_bvh_fp64_comp)},
-                                           {of(shadow_rayquery_comp), of(shadow_rayquery_fp64_comp)}};
+                                           {of(shadow_rayquery_comp), of(shadow_rayquery_fp64_comp)},
+                                           {of(shadow_grid_comp), of(shadow_grid_fp64_comp)}};
 const Spirv kShadowAux[HVK_ACCEL_COUNT][2] = {{of(shadow_none_aux_comp), of(shadow_none_fp64_aux_comp)},
                                               {of(shadow_spheres_aux_comp), of(shadow_spheres_fp64_aux_comp)},
                                               {of(shadow_bvh_aux_comp), of(shadow_bvh_fp64_aux_comp)},
-                                              {of(shadow_rayquery_aux_comp), of(shadow_rayquery_fp64_aux_comp)}};
+                                              {of(shadow_rayquery_aux_comp), of(shadow_rayquery_fp64_aux_comp)},
+                                              {of(shadow_grid_aux_comp), of(shadow_grid_fp64_aux_comp)}};
 }  // namespace
 
 Spirv spirv(Shader shader, uint32_t accel, bool fp64) {

@@ -16,7 +16,7 @@
 #ifndef HVK_VARIANT_ACCEL
 #error "compile with -DHVK_VARIANT_ACCEL=<HVK_ACCEL_* value>"
 #endif
-// The values of HVK_ACCEL_NONE, _SPHERES, _BVH, _RAYQUERY: GLSL's #if takes no 'u' literals.
+// The values of HVK_ACCEL_NONE, _SPHERES, _BVH, _RAYQUERY, _GRID: GLSL's #if takes no 'u' literals.
 #if HVK_VARIANT_ACCEL == 0
 #include "accel_none.glsl"
 #elif HVK_VARIANT_ACCEL == 1
@@ -25,6 +25,8 @@
 #include "accel_bvh.glsl"
 #elif HVK_VARIANT_ACCEL == 3
 #include "accel_rayquery.glsl"
+#elif HVK_VARIANT_ACCEL == 4
+#include "accel_grid.glsl"
 #else
 #error "unknown HVK_VARIANT_ACCEL"
 #endif

@@ -5,7 +5,7 @@
 #define HVK_CONSTANTS_H
 
 /* Bumped whenever a struct of hybridvk.h or a value here changes meaning; checked at load. */
-#define HVK_ABI_VERSION 9
+#define HVK_ABI_VERSION 10
 
 /* Status codes of every hvk_* call. */
 #define HVK_OK 0
@@ -19,7 +19,8 @@
 #define HVK_ACCEL_SPHERES 1u  /* each object's bounding sphere first (the thesis's Listing 7) */
 #define HVK_ACCEL_BVH 2u      /* our binned-SAH BVH, traversed in the shader */
 #define HVK_ACCEL_RAYQUERY 3u /* the driver's acceleration structure, through GL_EXT_ray_query */
-#define HVK_ACCEL_COUNT 4u
+#define HVK_ACCEL_GRID 4u     /* a uniform grid of the objects' bounding spheres, walked cell by cell */
+#define HVK_ACCEL_COUNT 5u
 
 /* hvk_config.primary: what makes the G-buffer. */
 #define HVK_PRIMARY_RASTER 0u
@@ -109,7 +110,7 @@
 #define HVK_SKIP_LIT 4u             /* "certainly lit": nothing meets the cone from the origin to the light: 0 */
 #define HVK_SKIP_BACKFACES 8u       /* the raster pass culls back faces of closed meshes the camera sees from outside */
 #define HVK_SKIP_OCCLUDED 16u       /* the raster pass leaves out objects the host proves hidden from the eye */
-#define HVK_SKIP_LIGHTBACKFACES 32u /* the shadow BVH drops closed meshes' faces the light is wholly behind */
+#define HVK_SKIP_LIGHTBACKFACES 32u /* the shadow BVH or grid drops closed meshes' faces the light is wholly behind */
 #define HVK_ALL_SKIPS 63u
 
 /* hvk_config.denoise: a filter of the shadow factor between the shadow pass and the composite
@@ -149,7 +150,8 @@
 #define HVK_BINDING_DENOISED 21    /* r32f image: the denoised shadow factor the composite reads (denoise on) */
 #define HVK_BINDING_DENOISE_A 22   /* rgba32f image: the denoiser's intermediate results */
 #define HVK_BINDING_DENOISE_B 23   /* rgba32f image: the same, the other of a ping-pong pair */
-#define HVK_BINDING_COUNT 24
+#define HVK_BINDING_GRID_TEXELS 24 /* uniform texel buffer: the grid's header, cells and references (--accel grid) */
+#define HVK_BINDING_COUNT 25
 
 /* Specialization constant ids of the ray passes (glsl/common/spec.glsl). */
 #define HVK_SPEC_SPP 0

@@ -106,8 +106,15 @@ typedef struct hvk_scene_stats {
     uint32_t backface_skip_applied;       /* the raster pass culls back faces (HVK_SKIP_BACKFACES, proven exact) */
     uint32_t occluded_objects;            /* objects the raster pass leaves out as hidden (HVK_SKIP_OCCLUDED) */
     uint32_t occluded_skip_applied;       /* the raster pass runs the occlusion skip (never with primary rays) */
-    uint32_t light_backface_skip_applied; /* the shadow BVH leaves out the light's back faces (proven exact) */
+    uint32_t light_backface_skip_applied; /* the shadow BVH or grid leaves out the light's back faces (proven exact) */
     uint32_t bvh_light_backfaces;         /* the faces it leaves out (HVK_SKIP_LIGHTBACKFACES) */
+    /* The grid (--accel grid), 0 until a grid configuration is made: its build, cells, object
+     * references over all cells, device memory, and the faces the light-backface skip leaves out. */
+    double grid_build_ms;
+    uint32_t grid_cells;
+    uint32_t grid_references;
+    uint64_t grid_bytes;
+    uint32_t grid_light_backfaces;
 } hvk_scene_stats;
 
 /* A BVH as built for the device, for inspection: nodes (node_count * 16 floats, the layout of
