@@ -10,9 +10,12 @@ results/ and prints each variant's median shadow-pass time against the first val
         --steps 1,5,10 --out results/skips.csv
     .venv/bin/python scripts/ab_shadow_pass.py --field traversal --values ray,bundle --set bundle_rows=8 \\
         --steps 1,5,7,10 --counts --out results/bundle-traversal.csv
+    .venv/bin/python scripts/ab_shadow_pass.py --field accel --values bvh,grid --steps 5,7,10 \\
+        --out results/grid-vs-bvh.csv
 
---set FIELD=VALUE fixes another field in every variant (a field a variant does not use, such as
-bundle_rows with traversal=ray, changes nothing). --counts adds the counting pass's totals of each
+With --field accel each mode takes its own default traversal (bvh's bundles) unless --set
+traversal=... fixes one. --set FIELD=VALUE fixes another field in every variant (a field a variant
+does not use, such as bundle_rows with traversal=ray, changes nothing). --counts adds the counting pass's totals of each
 variant (tests and box tests per ray; for bundle traversal its walks, overflows, fallback share and
 candidates per walk; the SIMD use of the per-ray walks). process_cpu_ms is the process's CPU time
 per timed frame, all threads and passes: on a machine shared with other work it moves far less
@@ -31,6 +34,7 @@ import numpy as np
 from hybrid_vk.cli import resolution
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.native import FrameConfig, Renderer, ShadowCounts
+from hybrid_vk.options import default_traversal
 from hybrid_vk.provenance import source_commit, utc_now
 from hybrid_vk.reports.tables import write_csv
 from hybrid_vk.scene import thesis_scene
@@ -41,6 +45,15 @@ COLUMNS = ["device", "driver", "width", "height", "step", "triangles", "accel", 
            "process_cpu_vs_first", "tests_per_ray", "box_tests_per_ray", "walks", "overflowed_walks",
            "fallback_share", "candidates_per_walk", "shaft_box_tests_per_walk", "walk_lane_use", "commit",
            "date"]  # fmt: skip
+
+
+def variant(base: FrameConfig, field: str, text: str, fixed: dict[str, str]) -> FrameConfig:
+    """`base` with `field` set to `text`; an accel mode takes its own default traversal (bvh's
+    bundles, the others' per-ray walks) unless --set fixes one."""
+    changed = dataclasses.replace(base, **{field: parse_value(field, text)})
+    if field == "accel" and "traversal" not in fixed:
+        changed = dataclasses.replace(changed, traversal=default_traversal(text))
+    return changed
 
 
 def parse_value(field: str, text: str) -> object:
@@ -99,7 +112,7 @@ def main() -> None:
             counts: dict[str, dict[str, object]] = {}
             for _ in range(args.rounds):
                 for v in values:
-                    r.configure(dataclasses.replace(base, **{args.field: parse_value(args.field, v)}))
+                    r.configure(variant(base, args.field, v, fixed))
                     r.render(1)  # JIT warm-up
                     cpu = time.process_time()
                     t = r.render(args.frames)

@@ -90,8 +90,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap.add_argument("--seed", type=int_in(0, 2**32 - 1, "--seed"), default=1)
     ap.add_argument("--peers", type=peer_list, default="open3d,mitsuba,embreex", help="or none")
     ap.add_argument("--skips", type=skips, default="auto", help="our skips: auto (bvh's defaults), none, or a list")
-    ap.add_argument("--ours", type=choices(["bvh", "rayquery"], "--ours"), default=["bvh", "rayquery"],
-                    help="our accel modes, each in its own renderer (default bvh,rayquery; rayquery only "
+    ap.add_argument("--ours", type=choices(["bvh", "rayquery", "grid"], "--ours"), default=["bvh", "rayquery", "grid"],
+                    help="our accel modes, each in its own renderer (default bvh,rayquery,grid; rayquery only "
                     "where the device has ray queries)")  # fmt: skip
     ap.add_argument(
         "--base-step",
@@ -144,6 +144,11 @@ def _timed(run: Callable[[], object]) -> tuple[float, object]:
 
 def _median(v: list[float]) -> float:
     return float(np.median(v)) if v else float("nan")
+
+
+def built_ms(stats: SceneStats, mode: str) -> float:
+    """The build of our accel mode's structure: the driver's (rayquery), the grid, or the BVH."""
+    return {"rayquery": stats.as_build_ms, "grid": stats.grid_build_ms}.get(mode, stats.bvh_build_ms)
 
 
 def tool_name(mode: str) -> str:
@@ -304,7 +309,7 @@ def step_rows(run: StepRun, args: argparse.Namespace, stamp: dict[str, str]) -> 
         rows.append({
             **base, "tool": name, "version": f"accel {mode}, skips {applied}",
             "threads": ours_row["threads"], "cores_busy": _median(tm.cores), "rays_cast": counted.rays_cast,
-            "build_ms": other.scene_stats().as_build_ms if mode == "rayquery" else other.scene_stats().bvh_build_ms,
+            "build_ms": built_ms(other.scene_stats(), mode),
             "first_query_ms": run.first_ms[name], "shadow_ms": _median(tm.shadow),
             "shadow_ms_min": min(tm.shadow), "shadow_ms_max": max(tm.shadow), "mrays_per_s": mrays,
             "primary_ms": _median(tm.primary), "frame_ms": _median(tm.frame), "fps": fps,

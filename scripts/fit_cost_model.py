@@ -4,10 +4,10 @@ current defaults (sampler, intersection, origin, skips), and fits its constants:
     .venv/bin/python scripts/fit_cost_model.py --out results/cost-model.csv
 
 Per mode and thesis step: the median shadow-pass time over --frames frames after a warm-up frame
-(640x480, spp 3, the thesis's setting), and the build time of bvh (a fresh host build) and of
-rayquery (the driver's structures, where the device has ray queries). The fit is least squares:
-none linear in the triangle count, spheres linear in the object count, bvh and rayquery a cubic in
-log-log (the log of the per-ray cost against the log of the triangle count; bundle traversal makes
+(640x480, spp 3, the thesis's setting), and the build time of bvh (a fresh host build), of
+rayquery (the driver's structures, where the device has ray queries) and of grid. The fit is least
+squares: none linear in the triangle count, spheres linear in the object count, bvh, rayquery and
+grid a cubic in log-log (the log of the per-ray cost against the log of the triangle count; bundle traversal makes
 bvh's curve flat, then steep, then flat again, which no power law follows), their builds linear in
 the triangle count (relative error). The script prints the constants to paste into cost.py;
 tests/device/test_cost.py checks cost.py's predictions against every committed row.
@@ -28,7 +28,8 @@ from hybrid_vk.scene import thesis_scene
 
 COLUMNS = ["device", "driver", "width", "height", "spp", "step", "triangles", "objects", "accel", "intersect",
            "sampler", "frames", "shadow_ms", "build_ms", "commit", "date"]  # fmt: skip
-STEPS = {"none": (1, 3, 5), "spheres": (1, 3, 5, 7), "bvh": tuple(range(1, 11)), "rayquery": tuple(range(1, 11))}
+STEPS = {"none": (1, 3, 5), "spheres": (1, 3, 5, 7), "bvh": tuple(range(1, 11)), "rayquery": tuple(range(1, 11)),
+         "grid": tuple(range(1, 11))}  # fmt: skip
 WIDTH, HEIGHT, SPP = 640, 480, 3
 ROOM = thesis_scene(1).enclosure_triangles  # the same room at every step, outside the BVH
 
@@ -53,8 +54,10 @@ def measure(frames: int) -> list[dict[str, object]]:
                 r.configure(cfg)
                 r.render(1)  # JIT warm-up
                 shadow_ms = float(np.median(r.render(frames).shadow_ms))
-                # bvh: a fresh host build of the same triangles; rayquery: the driver's build of this scene
-                built = {"bvh": build_ms, "rayquery": r.scene_stats().as_build_ms}.get(accel, "")
+                # bvh: a fresh host build of the same triangles; rayquery: the driver's build of this
+                # scene; grid: its build for this configuration
+                stats = r.scene_stats()
+                built = {"bvh": build_ms, "rayquery": stats.as_build_ms, "grid": stats.grid_build_ms}.get(accel, "")
                 rows.append({"device": r.device.name, "driver": r.device.driver, "width": WIDTH, "height": HEIGHT,
                              "spp": SPP, "step": step, "triangles": scene.triangle_count,
                              "objects": len(scene.object_ranges), "accel": accel, "intersect": cfg.intersect,
@@ -85,7 +88,7 @@ def fit(rows: list[dict[str, object]]) -> dict[str, object]:
     per_object, fixed = np.polyfit(k, ns, 1)
     out = {"NS_PER_SCENE_TRIANGLE_NONE": none, "NS_PER_SPHERE_TEST": float(per_object),
            "SPHERES_FIXED_NS": float(fixed)}  # fmt: skip
-    for accel, prefix in (("bvh", "BVH"), ("rayquery", "RAY_QUERY")):
+    for accel, prefix in (("bvh", "BVH"), ("rayquery", "RAY_QUERY"), ("grid", "GRID")):
         if not any(row["accel"] == accel for row in rows):
             continue
         m, ns = series(accel, "triangles")

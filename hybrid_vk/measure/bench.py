@@ -27,7 +27,7 @@ CSV_COLUMNS_TEMPLATE = [
     "frames", "warmup", "passes", "fps", "frame_ms", "frame_ms_p5", "frame_ms_p95", PASS_COLUMNS,
     "gpu_ms", "shadow_rays", "rays_cast", "mrays_per_s", "ray_triangle_tests", "gtests_per_s",
     "pipeline_ms", "first_frame_ms", "upload_ms", "bvh_build_ms", "bvh_nodes", "bvh_depth", "as_build_ms",
-    "device_peak_mib",
+    "grid_build_ms", "grid_cells", "device_peak_mib",
     "heap", "commit", "date",
 ]  # fmt: skip
 
@@ -141,6 +141,8 @@ def run_case(
         "bvh_nodes": stats.bvh_nodes if accel == "bvh" else "",
         "bvh_depth": stats.bvh_depth if accel == "bvh" else "",
         "as_build_ms": stats.as_build_ms if accel == "rayquery" else float("nan"),
+        "grid_build_ms": stats.grid_build_ms if accel == "grid" else float("nan"),
+        "grid_cells": stats.grid_cells if accel == "grid" else "",
         "device_peak_mib": stats.device_peak_bytes / 2**20,
     }
 

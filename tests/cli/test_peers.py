@@ -145,7 +145,7 @@ def test_script_writes_checked_rows(tmp_path: Path, renderer: Renderer) -> None:
     (path,) = tmp_path.glob("peers-*.csv")
     with open(path) as fh:
         all_rows = list(csv.DictReader(fh))
-    ours_modes = ["hybridvk", *(["hybridvk rayquery"] if renderer.device.ray_query else [])]
+    ours_modes = ["hybridvk", *(["hybridvk rayquery"] if renderer.device.ray_query else []), "hybridvk grid"]
     tools = [*ours_modes, *available]
     assert [(r["step"], r["tool"]) for r in all_rows] == [(step, t) for step in ("1", "2") for t in tools]
     # each tool's FPS over its own at the base step, from the same interleaved rounds
@@ -165,6 +165,7 @@ def test_script_writes_checked_rows(tmp_path: Path, renderer: Renderer) -> None:
         for row in rows[1 : len(ours_modes)]:  # our other accel modes: the same rays, the same answers
             assert float(row["pixels_vs_reference"]) == 0.0 and float(row["pixels_vs_ours"]) == 0.0, row
             assert int(row["rays_cast"]) == int(ours["rays_cast"]) and float(row["fps"]) > 0
+            assert float(row["build_ms"]) > 0
         for row in rows[len(ours_modes) :]:
             assert float(row["segments_vs_reference"]) == 0.0 and float(row["pixels_vs_ours"]) == 0.0, row
             assert float(row["build_ms"]) > 0 and float(row["fps"]) > 0 and row["version"]
