@@ -6,13 +6,13 @@ its fp64 tie-break, ulp origins, bvh with bundle traversal skipping the enclosur
 LLVM 15.0.6, Mesa 25.0.7 (see that file's commit column). M triangles, K objects:
 - none:     M x NS_PER_SCENE_TRIANGLE_NONE;
 - spheres:  K x NS_PER_SPHERE_TEST + SPHERES_FIXED_NS for the triangles of the objects a ray enters;
-- bvh, rayquery: exp(cubic in ln(M - 12)), the room's 12 triangles being outside the structure,
+- bvh, rayquery, grid: exp(cubic in ln(M - 12)), the room's 12 triangles being outside the structure,
   beyond the calibrated range continued with its end slope (a power law); plus a one-off build
   linear in the triangle count. Bundle traversal makes bvh's curve flat to step 4, steep to step 9,
   then flat again (its bundles overflow into per-ray walks): no power law follows it within 50 %.
 On another device the constants are not measured; only the ordering they imply is assumed (rerun
-the script there). A mode the device refuses (a brute-force mode past its loop cap, ray queries
-without the extension) is never chosen: the library's own check says which.
+the script there). A mode the device refuses (a brute-force mode past its loop cap, the grid on a
+capped driver, ray queries without the extension) is never chosen: the library's own check says which.
 """
 
 from __future__ import annotations
@@ -33,6 +33,9 @@ BVH_BUILD_NS_PER_TRIANGLE = 385.9
 RAY_QUERY_LOG_NS = (0.000561401, -0.0411204, 0.911135, 1.34344)
 RAY_QUERY_TRIANGLE_RANGE = (24.0, 472392.0)
 RAY_QUERY_BUILD_NS_PER_TRIANGLE = 161.3
+GRID_LOG_NS = (0.0, 0.0, 0.0, 0.0)
+GRID_TRIANGLE_RANGE = (24.0, 472392.0)
+GRID_BUILD_NS_PER_TRIANGLE = 0.0
 
 
 def structure_ns(coeffs: tuple[float, ...], triangles: int, calibrated: tuple[float, float]) -> float:
@@ -56,10 +59,12 @@ def predicted_ms(scene: Scene, width: int, height: int, *, spp: int, frames: int
         "spheres": k * NS_PER_SPHERE_TEST + SPHERES_FIXED_NS,
         "bvh": structure_ns(BVH_LOG_NS, inside, BVH_TRIANGLE_RANGE),
         "rayquery": structure_ns(RAY_QUERY_LOG_NS, inside, RAY_QUERY_TRIANGLE_RANGE),
+        "grid": structure_ns(GRID_LOG_NS, inside, GRID_TRIANGLE_RANGE),
     }
     out = {mode: rays * ns * frames * 1e-6 for mode, ns in per_ray.items()}
     out["bvh"] += inside * BVH_BUILD_NS_PER_TRIANGLE * 1e-6
     out["rayquery"] += inside * RAY_QUERY_BUILD_NS_PER_TRIANGLE * 1e-6
+    out["grid"] += inside * GRID_BUILD_NS_PER_TRIANGLE * 1e-6
     return out
 
 

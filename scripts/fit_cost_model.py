@@ -2,6 +2,7 @@
 current defaults (sampler, intersection, origin, skips), and fits its constants:
 
     .venv/bin/python scripts/fit_cost_model.py --out results/cost-model.csv
+    .venv/bin/python scripts/fit_cost_model.py --modes grid --out results/cost-model.csv  # grid's rows anew
 
 Per mode and thesis step: the median shadow-pass time over --frames frames after a warm-up frame
 (640x480, spp 3, the thesis's setting), and the build time of bvh (a fresh host build), of
@@ -16,6 +17,7 @@ tests/device/test_cost.py checks cost.py's predictions against every committed r
 from __future__ import annotations
 
 import argparse
+import csv
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +36,7 @@ WIDTH, HEIGHT, SPP = 640, 480, 3
 ROOM = thesis_scene(1).enclosure_triangles  # the same room at every step, outside the BVH
 
 
-def measure(frames: int) -> list[dict[str, object]]:
+def measure(frames: int, modes: list[str]) -> list[dict[str, object]]:
     stamp = {"commit": source_commit(), "date": utc_now()}
     rows: list[dict[str, object]] = []
     with Renderer() as r:
@@ -45,10 +47,11 @@ def measure(frames: int) -> list[dict[str, object]]:
             # light): one build varies by up to a third from run to run
             bvh = frame_config(scene, WIDTH, HEIGHT, spp=SPP, accel="bvh")
             light = (*bvh.light_center, bvh.light_radius) if bvh.bvh_sah == "light" else None
-            builds = [build_bvh(scene.triangles()[ROOM:], bvh.bvh_sah, light).build_ms for _ in range(5)]
-            build_ms = float(np.median(builds))
+            builds = [build_bvh(scene.triangles()[ROOM:], bvh.bvh_sah, light).build_ms
+                      for _ in range(5 if "bvh" in modes else 0)]  # fmt: skip
+            build_ms = float(np.median(builds)) if builds else float("nan")
             for accel, steps in STEPS.items():
-                if step not in steps or (accel == "rayquery" and not r.device.ray_query):
+                if accel not in modes or step not in steps or (accel == "rayquery" and not r.device.ray_query):
                     continue
                 cfg = frame_config(scene, WIDTH, HEIGHT, spp=SPP, accel=accel)
                 r.configure(cfg)
@@ -107,8 +110,18 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, default=3)
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--modes", default=",".join(STEPS), help="the modes to measure (default all); the "
+                    "other modes' rows are kept from --out, and the fit is over every row")  # fmt: skip
     args = ap.parse_args()
-    rows = measure(args.frames)
+    modes = args.modes.split(",")
+    if unknown := sorted(set(modes) - set(STEPS)):
+        ap.error(f"unknown --modes {','.join(unknown)}")
+    kept: list[dict[str, object]] = []
+    if args.out.exists() and set(modes) != set(STEPS):
+        with open(args.out, newline="") as fh:
+            kept = [row for row in csv.DictReader(fh) if row["accel"] not in modes]
+    rows = kept + measure(args.frames, modes)
+    rows.sort(key=lambda row: (int(str(row["step"])), list(STEPS).index(str(row["accel"]))))
     write_csv(rows, args.out, COLUMNS)
     for name, value in fit(rows).items():
         shown = f"({', '.join(f'{v:.6g}' for v in value)})" if isinstance(value, tuple) else f"{value:.4g}"

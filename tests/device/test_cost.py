@@ -8,7 +8,13 @@ from pathlib import Path
 
 import pytest
 
-from hybrid_vk.cost import BVH_BUILD_NS_PER_TRIANGLE, RAY_QUERY_BUILD_NS_PER_TRIANGLE, choose_accel, predicted_ms
+from hybrid_vk.cost import (
+    BVH_BUILD_NS_PER_TRIANGLE,
+    GRID_BUILD_NS_PER_TRIANGLE,
+    RAY_QUERY_BUILD_NS_PER_TRIANGLE,
+    choose_accel,
+    predicted_ms,
+)
 from hybrid_vk.frame import upload
 from hybrid_vk.native import Renderer
 from hybrid_vk.options import RayOptions
@@ -32,7 +38,8 @@ def test_model_matches_its_calibration_runs(row: dict[str, str]) -> None:
     w, h, spp = int(row["width"]), int(row["height"]), int(row["spp"])
     predicted = predicted_ms(scene, w, h, spp=spp, frames=1)[mode]
     measured = float(row["shadow_ms"])
-    per_triangle = {"bvh": BVH_BUILD_NS_PER_TRIANGLE, "rayquery": RAY_QUERY_BUILD_NS_PER_TRIANGLE}
+    per_triangle = {"bvh": BVH_BUILD_NS_PER_TRIANGLE, "rayquery": RAY_QUERY_BUILD_NS_PER_TRIANGLE,
+                    "grid": GRID_BUILD_NS_PER_TRIANGLE}  # fmt: skip
     if mode in per_triangle:
         build = (scene.triangle_count - scene.enclosure_triangles) * per_triangle[mode] * 1e-6
         predicted -= build

@@ -76,6 +76,35 @@ def test_brute_force_past_the_cap_is_refused(old_lavapipe: dict[str, str]) -> No
     assert out["truncated"] == 0 and out["messages"] == 0, out
 
 
+def test_grid_is_refused_on_a_capped_driver(old_lavapipe: dict[str, str]) -> None:
+    """A grid walk's iterations have no bound short of every cell and reference: refused outright
+    on a capped driver, even for the 36-triangle scene (the check and configure alike)."""
+    out = run_on(
+        old_lavapipe,
+        """
+        import json
+        from hybrid_vk.native import NativeError, Renderer
+        from hybrid_vk.frame import frame_config, upload
+        from hybrid_vk.scene import thesis_scene
+        scene = thesis_scene(1)
+        with Renderer(validation=2) as r:
+            upload(r, scene)
+            errors = []
+            for call in (r.check, r.configure):
+                try:
+                    call(frame_config(scene, 16, 12, accel="grid"))
+                except NativeError as e:
+                    errors.append([e.status, str(e)])
+            print(json.dumps({"errors": errors, "messages": r.validation_messages()[0]}))
+    """,
+    )
+    errors = out["errors"]
+    assert isinstance(errors, list) and len(errors) == 2, out
+    for status, message in errors:
+        assert status == 4 and "--accel grid needs a driver without a loop cap" in message and "65535" in message
+    assert out["messages"] == 0, out
+
+
 def test_auto_never_picks_a_refused_mode(old_lavapipe: dict[str, str]) -> None:
     out = run_on(
         old_lavapipe,
