@@ -27,25 +27,28 @@ from .scene import Scene
 NS_PER_SCENE_TRIANGLE_NONE = 4.09
 NS_PER_SPHERE_TEST = 1.848
 SPHERES_FIXED_NS = 78.05
-BVH_LOG_NS = (-0.00519302, 0.119217, -0.409148, 2.9195)
+BVH_LOG_NS = (-0.00687511, 0.180246, -1.12666, 5.0371)
 BVH_TRIANGLE_RANGE = (24.0, 472392.0)
-BVH_BUILD_NS_PER_TRIANGLE = 385.9
+BVH_BUILD_NS_PER_TRIANGLE = 575.5
 RAY_QUERY_LOG_NS = (0.000561401, -0.0411204, 0.911135, 1.34344)
 RAY_QUERY_TRIANGLE_RANGE = (24.0, 472392.0)
 RAY_QUERY_BUILD_NS_PER_TRIANGLE = 161.3
-GRID_LOG_NS = (0.0, 0.0, 0.0, 0.0)
+GRID_LOG_NS = (-0.00104816, 0.0258951, 0.0237039, 2.95001)
 GRID_TRIANGLE_RANGE = (24.0, 472392.0)
-GRID_BUILD_NS_PER_TRIANGLE = 0.0
+GRID_BUILD_NS_PER_TRIANGLE = 45.42
 
 
 def structure_ns(coeffs: tuple[float, ...], triangles: int, calibrated: tuple[float, float]) -> float:
     """ns per ray of a structure over `triangles` triangles: exp(polynomial in ln triangles), highest
-    power first; outside `calibrated` the tangent line in log-log at the nearer end."""
+    power first; outside `calibrated` the tangent line in log-log at the nearer end (below it, never
+    falling)."""
     lo, hi = (math.log(v) for v in calibrated)
     x = math.log(max(triangles, 1))
     end = min(max(x, lo), hi)
     value = sum(c * end ** (len(coeffs) - 1 - i) for i, c in enumerate(coeffs))
     slope = sum((len(coeffs) - 1 - i) * c * end ** (len(coeffs) - 2 - i) for i, c in enumerate(coeffs[:-1]))
+    if x < lo:  # a smaller scene never costs more (the cubic may fall at its low end, where the cost is flat)
+        slope = max(slope, 0.0)
     return math.exp(value + slope * (x - end))
 
 

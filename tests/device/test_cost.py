@@ -50,18 +50,22 @@ def test_model_matches_its_calibration_runs(row: dict[str, str]) -> None:
 
 def test_structure_cost_continues_smoothly_past_its_calibration() -> None:
     """Beyond the calibrated triangle counts the cubic gives way to its tangent in log-log: no
-    jump at the ends, and a cost that keeps growing with the scene."""
+    jump at the ends, a cost that keeps growing with the scene, and below the range one that never
+    grows as the scene shrinks."""
     from hybrid_vk.cost import BVH_LOG_NS, BVH_TRIANGLE_RANGE, structure_ns
 
     lo, hi = BVH_TRIANGLE_RANGE
     at_end = structure_ns(BVH_LOG_NS, int(hi), BVH_TRIANGLE_RANGE)
     assert structure_ns(BVH_LOG_NS, int(hi) + 1, BVH_TRIANGLE_RANGE) == pytest.approx(at_end, rel=1e-5)
     assert structure_ns(BVH_LOG_NS, int(hi) * 10, BVH_TRIANGLE_RANGE) > at_end
-    assert 0 < structure_ns(BVH_LOG_NS, 1, BVH_TRIANGLE_RANGE) < structure_ns(BVH_LOG_NS, int(lo), BVH_TRIANGLE_RANGE)
+    assert structure_ns(BVH_LOG_NS, int(lo) - 1, BVH_TRIANGLE_RANGE) == pytest.approx(
+        structure_ns(BVH_LOG_NS, int(lo), BVH_TRIANGLE_RANGE), rel=0.05
+    )
+    assert 0 < structure_ns(BVH_LOG_NS, 1, BVH_TRIANGLE_RANGE) <= structure_ns(BVH_LOG_NS, int(lo), BVH_TRIANGLE_RANGE)
 
 
-@pytest.mark.parametrize("step", [1, 4, 9])
-def test_choice_is_the_cheapest(renderer: Renderer, step: int) -> None:
+@pytest.mark.parametrize(("step", "cheapest"), [(1, "bvh"), (4, "bvh"), (9, "grid")])
+def test_choice_is_the_cheapest(renderer: Renderer, step: int, cheapest: str) -> None:
     scene = thesis_scene(step)
     upload(renderer, scene)
     mode, note = choose_accel(renderer, scene, 320, 240, RayOptions(), frames=20)
@@ -70,8 +74,9 @@ def test_choice_is_the_cheapest(renderer: Renderer, step: int) -> None:
         assert "refused" not in note
         assert mode == min(costs, key=lambda m: costs[m])
     assert all(m in note for m in costs) and f"-> {mode} (" in note
-    # On lavapipe even the 36-triangle scene wants the BVH: measured 2.3x the cull at step 1.
-    assert mode == "bvh"
+    # On lavapipe even the 36-triangle scene wants the BVH (measured 2.3x the cull at step 1), and
+    # the grid wins from step 7 (results/grid-vs-bvh.csv: 0.85x the BVH's pass at step 7, 0.64x at 10).
+    assert mode == cheapest
 
 
 def test_a_single_frame_of_a_tiny_scene_weighs_the_build(renderer: Renderer) -> None:

@@ -124,10 +124,10 @@ def test_auto_never_picks_a_refused_mode(old_lavapipe: dict[str, str]) -> None:
         print(json.dumps(notes))
     """,
     )
-    # Mesa 22.3's lavapipe has no ray queries: rayquery is refused at every step.
-    assert "refused by the device: rayquery)" in str(out["7"])
-    assert "refused by the device: none, rayquery)" in str(out["8"])  # 3 x 52 500 triangles pass the cap
-    assert "refused by the device: none, spheres, rayquery)" in str(out["10"])  # 3 x 39 367 objects too
+    # Mesa 22.3's lavapipe has no ray queries and a loop cap: rayquery and grid are refused at every step.
+    assert "refused by the device: rayquery, grid)" in str(out["7"])
+    assert "refused by the device: none, rayquery, grid)" in str(out["8"])  # 3 x 52 500 triangles pass the cap
+    assert "refused by the device: none, spheres, rayquery, grid)" in str(out["10"])  # 3 x 39 367 objects too
 
 
 def test_truncation_at_run_time_is_detected(old_lavapipe: dict[str, str]) -> None:
