@@ -340,19 +340,18 @@ struct Builder {
     }
 };
 
-}  // namespace
-
 // Boxes are padded outward by a few ulps of their largest coordinate, so rounding in the
 // device's slab test can never cull a triangle that the exact triangle test would hit. The boxes
 // bound the stored corners exactly, so the padding covers position-space rounding only; the
-// watertight mode also scales the far slab distances (glsl/common/box.glsl, Ize 2013), which
+// watertight mode also scales the far slab distances (glsl/common/bvh.glsl, Ize 2013), which
 // covers the rounding of t, relative to the distance from the ray origin, at any magnitude.
-Vec4 padded_corner(const float* v, float magnitude, float sign, uint32_t w) {
+Vec4 padded(const float* v, float magnitude, float sign, uint32_t w) {
     const float pad = 4.0f * std::numeric_limits<float>::epsilon() * magnitude;
     Vec4 out{v[0] + sign * pad, v[1] + sign * pad, v[2] + sign * pad, 0.0f};
     std::memcpy(&out.w, &w, sizeof w);
     return out;
 }
+}  // namespace
 
 Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t count, const SahMeasure& measure) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -398,8 +397,8 @@ Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t 
         float magnitude = 0;
         for (int a = 0; a < 3; ++a) magnitude = std::max({magnitude, std::fabs(c.box.lo[a]), std::fabs(c.box.hi[a])});
         const uint32_t ref = c.count > 0 ? kBvhLeafBit | (c.left_or_first + first) : device_index[index];
-        lo = padded_corner(c.box.lo, magnitude, -1.0f, ref);
-        hi = padded_corner(c.box.hi, magnitude, 1.0f, c.count);
+        lo = padded(c.box.lo, magnitude, -1.0f, ref);
+        hi = padded(c.box.hi, magnitude, 1.0f, c.count);
     };
     for (uint32_t n = 0; n < b.nodes.size(); ++n) {
         if (device_index[n] == UINT32_MAX) continue;
@@ -410,11 +409,11 @@ Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t 
             if (count > 0) {
                 child(node, out.left_min, out.left_max, n);
             } else {  // no triangles: both are
-                out.left_min = padded_corner(origin, 0, 0, kBvhLeafBit);
-                out.left_max = padded_corner(origin, 0, 0, 0);
+                out.left_min = padded(origin, 0, 0, kBvhLeafBit);
+                out.left_max = padded(origin, 0, 0, 0);
             }
-            out.right_min = padded_corner(origin, 0, 0, kBvhLeafBit);
-            out.right_max = padded_corner(origin, 0, 0, 0);
+            out.right_min = padded(origin, 0, 0, kBvhLeafBit);
+            out.right_max = padded(origin, 0, 0, 0);
             bvh.stats.leaves++;
             continue;
         }

@@ -65,11 +65,6 @@ struct Bvh {
 // original indices, each distinct triangle once (of exact duplicates, the lowest index); leaf
 // triangle references in the nodes are positions in `order` offset by `first` (the caller keeps
 // triangles [0, first) in place, unsorted, in front of them).
-// A box corner `v` moved outward (sign -1: a min corner, +1: a max corner) by 4 ulps of
-// `magnitude`, the largest coordinate of the box, with `w`'s bits in w: every stored box the
-// slab test (glsl/common/box.glsl) reads, so that it never culls a triangle the triangle test hits.
-Vec4 padded_corner(const float* v, float magnitude, float sign, uint32_t w);
-
 Bvh build_bvh(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t count, const SahMeasure& measure);
 
 }  // namespace hvk

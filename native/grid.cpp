@@ -4,9 +4,6 @@
 #include <chrono>
 #include <cmath>
 
-#include <cstring>
-
-#include "bvh.hpp"
 #include "light_backfaces.hpp"
 #include "scene.hpp"
 
@@ -15,32 +12,9 @@ namespace hvk {
 namespace {
 constexpr double kCellsPerObject = 1.0;  // Ize, Shirley & Parker 2007: lambda near 1 (see grid.hpp)
 constexpr double kRegisterSlack = 1e-3;  // of a cell: how far a rounded DDA step may stray
-constexpr double kBoundsPad = 1e-4;      // of the grid's extent, so no box touches its faces
+constexpr double kBoundsPad = 1e-4;      // of the grid's extent, so no sphere touches its faces
 
-Vec4 bits(uint32_t x, uint32_t y, uint32_t z, uint32_t w) {
-    const uint32_t u[4] = {x, y, z, w};
-    Vec4 v;
-    std::memcpy(&v, u, sizeof u);
-    return v;
-}
-
-// The padded box of triangles [first, first + count), the BVH's boxes' rule (bvh.hpp padded_corner).
-GridRecord object_box(const std::vector<ShadowTriangle>& tris, uint32_t first, uint32_t count) {
-    float lo[3] = {HUGE_VALF, HUGE_VALF, HUGE_VALF}, hi[3] = {-HUGE_VALF, -HUGE_VALF, -HUGE_VALF};
-    for (uint32_t i = first; i < first + count; ++i)
-        for (const Vec4& v : {tris[i].v0, tris[i].v1, tris[i].v2}) {
-            const float p[3] = {v.x, v.y, v.z};
-            for (int a = 0; a < 3; ++a) {
-                lo[a] = std::min(lo[a], p[a]);
-                hi[a] = std::max(hi[a], p[a]);
-            }
-        }
-    float magnitude = 0;
-    for (int a = 0; a < 3; ++a) magnitude = std::max({magnitude, std::fabs(lo[a]), std::fabs(hi[a])});
-    return {padded_corner(lo, magnitude, -1.0f, first), padded_corner(hi, magnitude, 1.0f, count)};
-}
-
-double coord(const Vec4& v, int a) { return a == 0 ? v.x : a == 1 ? v.y : v.z; }
+double sphere_coord(const Object& o, int a) { return a == 0 ? o.sphere.x : a == 1 ? o.sphere.y : o.sphere.z; }
 }  // namespace
 
 HostGrid build_grid(const std::vector<ShadowTriangle>& triangles, const std::vector<Object>& objects,
@@ -48,6 +22,7 @@ HostGrid build_grid(const std::vector<ShadowTriangle>& triangles, const std::vec
     const auto t0 = std::chrono::steady_clock::now();
     HostGrid g;
     const size_t first_object = enclosure_triangles > 0 ? 1 : 0;  // the enclosure is object 0
+    const size_t listed = objects.size() - first_object;
 
     // Triangles: each object's run with the faces its references cover first.
     g.triangles = triangles;
@@ -72,22 +47,15 @@ HostGrid build_grid(const std::vector<ShadowTriangle>& triangles, const std::vec
         g.stats.light_backfaces += count - covered[k];
     }
 
-    // Each object's box: of the triangles its references run over. An object with none (every
-    // face turned from the light) is listed nowhere.
-    std::vector<GridRecord> boxes;
-    for (size_t k = first_object; k < objects.size(); ++k)
-        if (covered[k] > 0) boxes.push_back(object_box(g.triangles, objects[k].range.x, covered[k]));
-    const size_t listed = boxes.size();
-
-    // Bounds: every listed box, padded.
+    // Bounds: every listed sphere, padded.
     std::array<double, 3> lo{0, 0, 0}, hi{1, 1, 1};
     if (listed > 0) {
         lo = {HUGE_VAL, HUGE_VAL, HUGE_VAL};
         hi = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
-        for (const GridRecord& b : boxes)
+        for (size_t k = first_object; k < objects.size(); ++k)
             for (int a = 0; a < 3; ++a) {
-                lo[a] = std::min(lo[a], coord(b.lo, a));
-                hi[a] = std::max(hi[a], coord(b.hi, a));
+                lo[a] = std::min(lo[a], sphere_coord(objects[k], a) - objects[k].sphere.w);
+                hi[a] = std::max(hi[a], sphere_coord(objects[k], a) + objects[k].sphere.w);
             }
     }
     double largest = 0, scale = 1;
@@ -120,30 +88,36 @@ HostGrid build_grid(const std::vector<ShadowTriangle>& triangles, const std::vec
     const std::array<uint32_t, 3> dims = g.stats.dims;
     const size_t cells = size_t(dims[0]) * dims[1] * dims[2];
     std::vector<uint32_t> per_cell(cells + 1, 0);
-    auto cell_span = [&](const GridRecord& b, int a, int& c0, int& c1) {
+    auto cell_span = [&](const Object& o, int a, int& c0, int& c1) {
         const double slack = kRegisterSlack * cs_d[a];
-        c0 = int(std::clamp(std::floor((coord(b.lo, a) - slack - lo_d[a]) / cs_d[a]), 0.0, double(dims[a] - 1)));
-        c1 = int(std::clamp(std::floor((coord(b.hi, a) + slack - lo_d[a]) / cs_d[a]), 0.0, double(dims[a] - 1)));
+        const double c = sphere_coord(o, a), r = o.sphere.w;
+        c0 = int(std::clamp(std::floor((c - r - slack - lo_d[a]) / cs_d[a]), 0.0, double(dims[a] - 1)));
+        c1 = int(std::clamp(std::floor((c + r + slack - lo_d[a]) / cs_d[a]), 0.0, double(dims[a] - 1)));
     };
-    auto for_cells = [&](const GridRecord& b, auto&& visit) {
+    auto for_cells = [&](const Object& o, auto&& visit) {
         std::array<int, 3> c0{}, c1{};
-        for (int a = 0; a < 3; ++a) cell_span(b, a, c0[a], c1[a]);
+        for (int a = 0; a < 3; ++a) cell_span(o, a, c0[a], c1[a]);
         for (int z = c0[2]; z <= c1[2]; ++z)
             for (int y = c0[1]; y <= c1[1]; ++y)
                 for (int x = c0[0]; x <= c1[0]; ++x) visit(size_t(x) + dims[0] * (size_t(y) + size_t(dims[1]) * z));
     };
     // Counting sort of the references by cell (Lagae & Dutre 2008): count, prefix sum, fill.
-    for (const GridRecord& b : boxes) for_cells(b, [&](size_t c) { ++per_cell[c + 1]; });
+    for (size_t k = first_object; k < objects.size(); ++k) for_cells(objects[k], [&](size_t c) { ++per_cell[c + 1]; });
     for (size_t c = 0; c < cells; ++c) per_cell[c + 1] += per_cell[c];
     const size_t references = per_cell[cells];
     const uint32_t cell_base = 2, reference_base = uint32_t(cell_base + cells);
     g.records.resize(reference_base + references);
-    g.records[0] = {lo_f, bits(dims[0], dims[1], dims[2], 0)};
-    g.records[1] = {cs_f, bits(0, 0, 0, 0)};
+    g.records[0] = {lo_f, {dims[0], dims[1], dims[2], 0}};
+    g.records[1] = {cs_f, {0, 0, 0, 0}};
     for (size_t c = 0; c < cells; ++c)
-        g.records[cell_base + c] = {bits(0, 0, 0, 0), bits(reference_base + per_cell[c], per_cell[c + 1] - per_cell[c], 0, 0)};
+        g.records[cell_base + c] = {{0, 0, 0, 0}, {reference_base + per_cell[c], per_cell[c + 1] - per_cell[c], 0, 0}};
     std::vector<uint32_t> fill(per_cell.begin(), per_cell.end() - 1);
-    for (const GridRecord& b : boxes) for_cells(b, [&](size_t c) { g.records[reference_base + fill[c]++] = b; });
+    for (size_t k = first_object; k < objects.size(); ++k)
+        for_cells(objects[k], [&](size_t c) {
+            Object r = objects[k];
+            r.range.y = covered[k];
+            g.records[reference_base + fill[c]++] = r;
+        });
     g.stats.cells = uint32_t(cells);
     g.stats.references = uint32_t(references);
     g.stats.build_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -156,7 +130,7 @@ void ensure_grid(const Context& ctx, SceneBuffers& s, const GridRecipe& recipe) 
     HostGrid host = build_grid(s.host_triangles, s.host_objects, s.enclosure_triangles, recipe);
     auto b = std::make_unique<GridBuffers>();
     const VkBufferUsageFlags texel_usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT;
-    b->records = make_uploaded_buffer(ctx, host.records.data(), host.records.size() * sizeof(GridRecord), texel_usage);
+    b->records = make_uploaded_buffer(ctx, host.records.data(), host.records.size() * sizeof(Object), texel_usage);
     b->record_texels = make_texel_view(ctx, b->records);
     b->record_texels_whole = texel_view_whole(ctx, b->records);
     b->triangles =
@@ -166,7 +140,7 @@ void ensure_grid(const Context& ctx, SceneBuffers& s, const GridRecipe& recipe) 
     b->ids = make_uploaded_buffer(ctx, host.ids.data(), host.ids.size() * sizeof(uint32_t),
                                   VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     b->stats = host.stats;
-    b->stats.bytes = host.records.size() * sizeof(GridRecord) + host.triangles.size() * sizeof(ShadowTriangle) +
+    b->stats.bytes = host.records.size() * sizeof(Object) + host.triangles.size() * sizeof(ShadowTriangle) +
                      host.ids.size() * sizeof(uint32_t);
     b->recipe = recipe;
     s.grid = std::move(b);

@@ -1,5 +1,5 @@
-// --accel grid: a uniform grid over the objects' boxes, walked cell by cell by a 3-D DDA
-// (Amanatides & Woo 1987). The room's boxes sit one to a cell of a regular lattice, so a
+// --accel grid: a uniform grid over the objects' bounding spheres, walked cell by cell by a 3-D
+// DDA (Amanatides & Woo 1987). The room's boxes sit one to a cell of a regular lattice, so a
 // shadow ray passes a handful of cells where the BVH makes it test ~30 boxes (docs/results.md, "A
 // uniform grid in place of the tree"). Built in O(objects) at each configuration that needs it.
 //
@@ -40,25 +40,17 @@ struct GridStats {
     uint64_t bytes = 0;  // records, triangles and ids on the device
 };
 
-// A grid record: two RGBA32F texels (glsl/common/accel_grid.glsl); integer fields hold uint bits,
-// as BvhNode's w fields do.
-//   [0] lo.xyz = the grid's lower corner, hi.xyz = cells along x, y, z (uint)
-//   [1] lo.xyz = a cell's size
-//   [2, 2 + cells) one per cell, x fastest: hi.x = its first reference record, hi.y = count (uint)
-//   then the references: an object's box, lo.w = its first triangle (grid order), hi.w = count
-// A reference's box bounds the triangles it runs over, padded as the BVH's boxes are
-// (bvh.hpp padded_corner), so the same slab test serves both. An object is listed in every cell
-// its box meets, grown by 1e-3 of a cell so a DDA step rounded across a cell face still finds it.
-struct GridRecord {
-    Vec4 lo, hi;
-};
-static_assert(sizeof(GridRecord) == 32, "GridRecord is 2 vec4 in accel_grid.glsl");
-
-// The grid on the host: records as above.
+// The grid on the host. Records, as RGBA32F texels two a record (glsl/common/accel_grid.glsl):
+//   [0] sphere.xyz = the grid's lower corner, range.xyz = cells along x, y, z
+//   [1] sphere.xyz = a cell's size
+//   [2, 2 + cells) one per cell, x fastest: range.x = its first reference record, range.y = count
+//   then the references: Object records, range.x = first triangle (grid order), range.y = count
+// An object is listed in every cell its sphere's bounding box meets, grown by 1e-3 of a cell so a
+// DDA step rounded across a cell face still finds it.
 // triangles: the enclosure's first, then each object's in place with the ones its references run
 // over first (all of them without the skip); ids: grid order -> scene triangle.
 struct HostGrid {
-    std::vector<GridRecord> records;
+    std::vector<Object> records;
     std::vector<ShadowTriangle> triangles;
     std::vector<uint32_t> ids;
     GridStats stats;

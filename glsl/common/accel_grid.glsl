@@ -1,13 +1,12 @@
 #ifndef HVK_ACCEL_GRID_GLSL
 #define HVK_ACCEL_GRID_GLSL
-// --accel grid: a uniform grid of the objects' boxes (native/grid.hpp), walked cell by cell with
-// a 3-D DDA (Amanatides & Woo 1987), the enclosure's triangles tested apart as with the BVH (see
-// accel.glsl). Each cell lists the objects whose box meets it (grown by 1e-3 of a cell): every
-// listed box gets the BVH's slab test (box.glsl), then its triangle run.
+// --accel grid: a uniform grid of the objects' bounding spheres (native/grid.hpp), walked cell by
+// cell with a 3-D DDA (Amanatides & Woo 1987), the enclosure's triangles tested apart as with the
+// BVH (see accel.glsl). Each cell lists the objects whose sphere's box meets it (grown by 1e-3 of
+// a cell): every listed sphere is tested as in --accel spheres, then its triangle run.
 #include "frame.glsl"
 #include "ranges.glsl"
 #include "cone.glsl"
-#include "box.glsl"
 
 // The scene's Object records (accel_spheres.glsl's layout), for the certainly-lit skip's cone test.
 struct Object {
@@ -16,13 +15,13 @@ struct Object {
 };
 layout(set = 0, binding = HVK_BINDING_OBJECTS, std430) readonly buffer Objects { Object objects[]; };
 
-// The grid's records as RGBA32F texels, two a record (native/grid.hpp GridRecord): [0] lower
-// corner and cells per axis, [1] cell size, then a record per cell (first reference, count), then
-// the references (box min, first triangle; box max, count). Texels: on lavapipe a storage read
-// whose address differs per lane is a scalar loop, a texel fetch is not (native/layouts.hpp BvhNode).
+// The grid's records as RGBA32F texels, two a record (native/grid.hpp HostGrid): [0] lower corner
+// and cells per axis, [1] cell size, then a record per cell (first reference, count), then the
+// references (sphere; first triangle, count). Texels: on lavapipe a storage read whose address
+// differs per lane is a scalar loop, a texel fetch is not (native/layouts.hpp BvhNode).
 layout(set = 0, binding = HVK_BINDING_GRID_TEXELS) uniform textureBuffer grid_texels;
-vec4 grid_texel(uint i) { return texelFetch(grid_texels, int(i)); }
-uvec2 grid_range(uint i) { return floatBitsToUint(grid_texel(2u * i + 1u).xy); }
+vec4 grid_sphere(uint i) { return texelFetch(grid_texels, int(2u * i)); }
+uvec2 grid_range(uint i) { return floatBitsToUint(texelFetch(grid_texels, int(2u * i + 1u)).xy); }
 
 const bool ACCEL_HAS_BOUNDS = true;
 const uint GRID_CELL_BASE = 2u;
@@ -35,9 +34,9 @@ bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, 
     if (test_range(r, skipped, frame.counts.z - min(skipped, frame.counts.z), any_hit, tmax, hit_tri, found, tests))
         return true;
 
-    vec3 lo = grid_texel(0u).xyz;
-    ivec3 dims = ivec3(floatBitsToUint(grid_texel(1u).xyz));
-    vec3 cs = grid_texel(2u).xyz;
+    vec3 lo = grid_sphere(0u).xyz;
+    ivec3 dims = ivec3(floatBitsToUint(texelFetch(grid_texels, 1).xyz));
+    vec3 cs = grid_sphere(1u).xyz;
     vec3 hi = lo + vec3(dims) * cs;
     // An axis the ray all but parallels does not move: no step along it, its slabs at +-infinity.
     bvec3 moves = greaterThanEqual(abs(d), vec3(1e-30));
@@ -51,17 +50,15 @@ bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, 
     ivec3 stp = mix(ivec3(0), ivec3(sign(d)), moves);
     vec3 tnext = mix(vec3(3.0e38), (lo + (vec3(c) + vec3(greaterThan(stp, ivec3(0)))) * cs - o) * inv, moves);
     vec3 tdelta = cs * abs(inv);
-    vec3 inv_d = slab_inverse(d);
     bool walked = false;  // the walk ended by its own test, not by a loop cap (ranges.glsl)
     for (;;) {
         uvec2 cell = grid_range(GRID_CELL_BASE + uint(c.x + dims.x * (c.y + dims.y * c.z)));
         uint i;
         for (i = cell.x; i < cell.x + cell.y; ++i) {
             if (COUNT_TESTS) g_box_tests++;
-            vec4 bmin = grid_texel(2u * i), bmax = grid_texel(2u * i + 1u);
-            if (box_entry(o, inv_d, bmin.xyz, bmax.xyz, tmax) == BVH_MISS) continue;
-            if (test_range(r, floatBitsToUint(bmin.w), floatBitsToUint(bmax.w), any_hit, tmax, hit_tri, found, tests))
-                return true;
+            if (!hit_sphere(o, d, grid_sphere(i), tmax)) continue;
+            uvec2 tri = grid_range(i);
+            if (test_range(r, tri.x, tri.y, any_hit, tmax, hit_tri, found, tests)) return true;
         }
         if (COUNT_TESTS && i < cell.x + cell.y) g_truncated = true;
         float texit = min(min(tnext.x, tnext.y), tnext.z);

@@ -12,10 +12,11 @@
 #include "frame.glsl"
 #include "ranges.glsl"
 #include "cone.glsl"
-#include "box.glsl"
 
 layout(set = 0, binding = HVK_BINDING_BVH_NODES, std430) readonly buffer BvhNodes { vec4 bvh[]; };
 layout(set = 0, binding = HVK_BINDING_BVH_TEXELS) uniform textureBuffer bvh_texels;  // the same, 4 texels a node
+
+const float BVH_MISS = 3.0e38;
 
 // NODE_FETCH picks where nodes are read from; texel fetches measured faster on lavapipe
 // (native/layouts.hpp BvhNode).
@@ -35,6 +36,25 @@ BvhNodePair bvh_node(uint node) {
     n.lref = floatBitsToUint(lmin.w); n.rref = floatBitsToUint(rmin.w);
     n.lcount = floatBitsToUint(lmax.w); n.rcount = floatBitsToUint(rmax.w);
     return n;
+}
+
+// 1 + 2 gamma(3), gamma(n) = n u / (1 - n u), u = 2^-24 (Ize 2013, "Robust BVH Ray Traversal",
+// JCGT 2(2)): each slab distance (b - o) * inv_d carries at most three roundings (the
+// subtraction, the reciprocal, the product), so scaling the far distances by this keeps every
+// box the exact ray meets. With the host's outward padding of the stored boxes (native/bvh.cpp)
+// no triangle that the watertight test would hit is ever culled by traversal. 1 + 2 gamma(3) =
+// 1.00000035762793 lies between floats; this is the next float above it (1 + 4 * 2^-23).
+const float BOX_FAR_SCALE = 1.0000004768371582;
+
+// Entry distance of the ray into the box within [0, tmax], or BVH_MISS. With the watertight
+// triangle test the far slab distances are scaled conservatively (see BOX_FAR_SCALE).
+float box_entry(vec3 o, vec3 inv_d, vec3 lo, vec3 hi, float tmax) {
+    vec3 t0 = (lo - o) * inv_d, t1 = (hi - o) * inv_d;
+    vec3 tn = min(t0, t1), tf = max(t0, t1);
+    if (INTERSECT == INTERSECT_WATERTIGHT) tf *= BOX_FAR_SCALE;
+    float t_near = max(max(tn.x, tn.y), max(tn.z, 0.0));
+    float t_far = min(min(tf.x, tf.y), min(tf.z, tmax));
+    return t_near <= t_far ? t_near : BVH_MISS;
 }
 
 const uint BVH_QUERY_RAY = 0u;   // the segment r, t in [0, tmax]: stop at a hit when any_hit
@@ -122,6 +142,14 @@ bool bvh_thread_walk(uint start, Ray r, vec3 inv_d, inout float tmax, inout uint
         }
     }
     return false;
+}
+
+// The slab test's reciprocal direction. A zero direction component would give 0 * inf = NaN in
+// the slab test when the origin lies on a slab; a tiny one of the same sign gives the same answer
+// without the NaN.
+vec3 slab_inverse(vec3 d) {
+    vec3 safe_d = mix(d, mix(vec3(-1e-30), vec3(1e-30), greaterThanEqual(d, vec3(0.0))), lessThan(abs(d), vec3(1e-30)));
+    return 1.0 / safe_d;
 }
 
 // The ray against the tree below node `start` (threaded: the entry at texel `thread_start`): the
