@@ -147,8 +147,10 @@ void check_loop_cap(const hvk_config& c, const SceneBuffers& s, bool skip_enclos
     // A grid walk's iterations depend on the ray (cells passed, objects each lists): no bound
     // short of every cell and reference, so a capped driver is refused outright.
     if (c.accel == HVK_ACCEL_GRID)
-        fail(HVK_ERROR_UNSUPPORTED, "--accel grid needs a driver without a loop cap (this one silently ends every "
-                                    "loop after " + std::to_string(cap) + " iterations); use --accel bvh");
+        fail(HVK_ERROR_UNSUPPORTED,
+             "--accel grid needs a driver without a loop cap (this one silently ends every "
+             "loop after " +
+                 std::to_string(cap) + " iterations); use --accel bvh");
     const uint64_t skipped = skip_enclosure ? s.enclosure_triangles : 0;
     const uint64_t per_ray =
         c.accel == HVK_ACCEL_NONE ? s.triangle_count - skipped : s.object_count - (skip_enclosure ? 1 : 0);

@@ -129,7 +129,8 @@ void ensure_grid(const Context& ctx, SceneBuffers& s, const GridRecipe& recipe) 
     s.grid.reset();  // built for another recipe (or light): none bound until the new one is up
     HostGrid host = build_grid(s.host_triangles, s.host_objects, s.enclosure_triangles, recipe);
     auto b = std::make_unique<GridBuffers>();
-    const VkBufferUsageFlags texel_usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT;
+    const VkBufferUsageFlags texel_usage =
+        VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT;
     b->records = make_uploaded_buffer(ctx, host.records.data(), host.records.size() * sizeof(Object), texel_usage);
     b->record_texels = make_texel_view(ctx, b->records);
     b->record_texels_whole = texel_view_whole(ctx, b->records);

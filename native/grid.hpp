@@ -34,7 +34,7 @@ struct GridRecipe {
 struct GridStats {
     std::array<uint32_t, 3> dims{};
     uint32_t cells = 0;
-    uint32_t references = 0;      // object entries over all cells
+    uint32_t references = 0;       // object entries over all cells
     uint32_t light_backfaces = 0;  // faces the light-backface skip leaves out of the references' runs
     double build_ms = 0;
     uint64_t bytes = 0;  // records, triangles and ids on the device

@@ -17,8 +17,8 @@ constexpr double kClearMargin = 1e-3;
 }  // namespace
 
 bool light_backface_skip_exact(const hvk_config& cfg, const SceneBuffers& scene) {
-    if (!(cfg.skips & HVK_SKIP_LIGHTBACKFACES) || (cfg.accel != HVK_ACCEL_BVH && cfg.accel != HVK_ACCEL_GRID) || cfg.primary != HVK_PRIMARY_RASTER ||
-        cfg.intersect != HVK_INTERSECT_WATERTIGHT || !scene.meshes.closed_outward)
+    if (!(cfg.skips & HVK_SKIP_LIGHTBACKFACES) || (cfg.accel != HVK_ACCEL_BVH && cfg.accel != HVK_ACCEL_GRID) ||
+        cfg.primary != HVK_PRIMARY_RASTER || cfg.intersect != HVK_INTERSECT_WATERTIGHT || !scene.meshes.closed_outward)
         return false;
     // The ball clear of the meshes' bounds, so every segment ends outside every mesh.
     const std::array<double, 6>& b = scene.meshes.box;

@@ -4,6 +4,7 @@ message makes the command fail). Bad input must give one line on stderr and exit
 from __future__ import annotations
 
 import csv
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -249,9 +250,15 @@ def test_bench_auto_records_its_choice(tmp_path: Path, cli: Cli) -> None:
     p, rows = cli.bench(
         tmp_path, ["--res", "32x24", "--steps", "2", "--accel", "auto", "--frames", "1", "--warmup", "0"]
     )
-    assert [(r["accel_requested"], r["accel"]) for r in rows] == [("auto", "bvh")] * 2
+    notes = [ln for ln in p.stderr.splitlines() if ln.startswith("hybridvk: auto: thesis-step")]
+    assert len(notes) == 2
+    # The note names the choice and lists every prediction cheapest first: the row records that mode.
+    # (At 32x24 one frame weighs the builds, so bvh or the grid may win; the model decides.)
+    chosen = {m for ln in notes for m in re.findall(r"-> (\w+) \(", ln)}
+    listed_first = {m for ln in notes for m in re.findall(r"frame\(s\): (\w+) ", ln)}
+    assert len(chosen) == 1 and chosen == listed_first and chosen <= {"bvh", "grid"}
+    assert [(r["accel_requested"], r["accel"]) for r in rows] == [("auto", *chosen)] * 2
     assert {r["sampler"] for r in rows} == {"cone"} and {r["adaptive"] for r in rows} == {"0"}
-    assert sum("hybridvk: auto: thesis-step" in ln and "-> bvh" in ln for ln in p.stderr.splitlines()) == 2
 
 
 def test_bench_records_intersect_and_origin(tmp_path: Path, cli: Cli) -> None:

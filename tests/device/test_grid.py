@@ -84,7 +84,14 @@ def test_bit_identical_for_every_sampler_origin_and_intersection(
 
 @pytest.mark.parametrize(
     "skips",
-    [(), ("enclosure",), ("horizon",), ("lit",), ("lightbackfaces",), ("enclosure", "horizon", "lit", "lightbackfaces")],
+    [
+        (),
+        ("enclosure",),
+        ("horizon",),
+        ("lit",),
+        ("lightbackfaces",),
+        ("enclosure", "horizon", "lit", "lightbackfaces"),
+    ],
 )
 def test_bit_identical_with_every_skip(renderer: Renderer, skips: tuple[str, ...]) -> None:
     scene = thesis_scene(3)
@@ -166,7 +173,9 @@ def test_grid_has_about_one_cell_per_object(renderer: Renderer, step: int) -> No
     assert objects <= stats.grid_references <= 27 * objects
     assert stats.grid_bytes > 0 and stats.grid_build_ms > 0
     grid = renderer.count_shadow()
-    renderer.configure(dataclasses.replace(cfg, accel="spheres", skips=tuple(s for s in cfg.skips if s != "lightbackfaces")))
+    renderer.configure(
+        dataclasses.replace(cfg, accel="spheres", skips=tuple(s for s in cfg.skips if s != "lightbackfaces"))
+    )
     renderer.render(1)
     spheres = renderer.count_shadow()
     assert grid.box_tests < 0.2 * spheres.box_tests

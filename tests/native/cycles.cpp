@@ -91,7 +91,7 @@ hvk_config make_config(uint32_t accel, uint32_t primary, uint32_t sampler, uint3
     c.accel = accel;
     c.primary = primary;
     c.seed = 7;
-    c.skips = accel == HVK_ACCEL_BVH ? HVK_SKIP_ENCLOSURE | HVK_SKIP_HORIZON : 0;
+    c.skips = accel == HVK_ACCEL_BVH || accel == HVK_ACCEL_GRID ? HVK_SKIP_ENCLOSURE | HVK_SKIP_HORIZON : 0;
     c.bvh_node_fetch = HVK_FETCH_TEXEL;
     c.bvh_sah = HVK_BVH_SAH_LIGHT;
     c.sampler = sampler;
@@ -227,8 +227,13 @@ int main(int argc, char** argv) {
         expect(set_scene(ctx, scene, scene.ranges.data(), 12), HVK_OK, "set_scene");
         if (i % 4 == 2) refused_configurations(ctx, info);
 
-        const uint32_t accel = uint32_t(i % 3), primary = uint32_t((i / 3) % 2), sampler = uint32_t((i / 6) % 3);
-        const uint32_t denoise = uint32_t((i / 18) % HVK_DENOISE_COUNT);
+        // Every structure built on the host in turn, so the BVH's and the grid's builds run under the
+        // sanitizers (rayquery's structure is the driver's). A driver with a loop cap refuses the grid.
+        constexpr uint32_t kAccels[] = {HVK_ACCEL_NONE, HVK_ACCEL_SPHERES, HVK_ACCEL_BVH, HVK_ACCEL_GRID};
+        const uint32_t grid_or_bvh = info.loop_iteration_cap == 0 ? HVK_ACCEL_GRID : HVK_ACCEL_BVH;
+        const uint32_t accel = kAccels[i % 4] == HVK_ACCEL_GRID ? grid_or_bvh : kAccels[i % 4];
+        const uint32_t primary = uint32_t((i / 4) % 2), sampler = uint32_t((i / 8) % 3);
+        const uint32_t denoise = uint32_t((i / 24) % HVK_DENOISE_COUNT);
         const hvk_config cfg = make_config(accel, primary, sampler, denoise);
         double pipeline_ms = 0;
         expect(hvk_configure(ctx, &cfg, &pipeline_ms), HVK_OK, "configure");
