@@ -15,9 +15,11 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 import pytest
+import trimesh
 
 from hybrid_vk.frame import frame_config
 from hybrid_vk.measure import stability as st
+from hybrid_vk.mesh import place_mesh
 from hybrid_vk.native import FrameConfig, Renderer
 from hybrid_vk.references import mirror as ref
 from hybrid_vk.scene import Scene
@@ -89,6 +91,12 @@ def shadow_and_position(
     r.configure(frame_config(scene, *res, spp=3, accel=accel, primary=primary, seed=seed, skips=skips))
     r.render(1)
     return r.read_shadow(), r.read_gbuffer()[0]
+
+
+def icosphere_scene() -> Scene:
+    """A user mesh: a closed subdivided icosphere (642 vertices), cut by place_mesh into objects."""
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    return place_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int64), name="icosphere")
 
 
 def differing(a: npt.NDArray[np.float32], b: npt.NDArray[np.float32]) -> float:

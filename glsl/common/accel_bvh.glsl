@@ -16,11 +16,8 @@ bool trace_from(uint start, uint thread_start, vec3 o, vec3 d, bool any_hit, boo
     bool found = false;
     hit_tri = NO_TRIANGLE;
     Ray r = make_ray(o, d);
-    uint skipped = skip_enclosure ? frame.counts.y : 0u;
-    // The BVH holds everything but the enclosure, whose few large faces would only bloat its
-    // boxes; they are tested here, when they are not skipped.
-    if (test_range(r, skipped, frame.counts.z - min(skipped, frame.counts.z), any_hit, tmax, hit_tri, found, tests))
-        return true;
+    // The BVH holds everything but the enclosure (ranges.glsl test_enclosure).
+    if (test_enclosure(r, skip_enclosure, any_hit, tmax, hit_tri, found, tests)) return true;
     return trace_bvh(r, start, thread_start, any_hit, tmax, hit_tri, tests) || found;
 }
 

@@ -7,13 +7,8 @@
 #include "frame.glsl"
 #include "ranges.glsl"
 #include "cone.glsl"
+#include "objects.glsl"  // the certainly-lit skip's cone test
 
-// The scene's Object records (accel_spheres.glsl's layout), for the certainly-lit skip's cone test.
-struct Object {
-    vec4 sphere;
-    uvec4 range;
-};
-layout(set = 0, binding = HVK_BINDING_OBJECTS, std430) readonly buffer Objects { Object objects[]; };
 
 // The grid's records as RGBA32F texels, two a record (native/grid.hpp HostGrid): [0] lower corner
 // and cells per axis, [1] cell size, then a record per cell (first reference, count), then the
@@ -30,9 +25,7 @@ bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, 
     bool found = false;
     hit_tri = NO_TRIANGLE;
     Ray r = make_ray(o, d);
-    uint skipped = skip_enclosure ? frame.counts.y : 0u;
-    if (test_range(r, skipped, frame.counts.z - min(skipped, frame.counts.z), any_hit, tmax, hit_tri, found, tests))
-        return true;
+    if (test_enclosure(r, skip_enclosure, any_hit, tmax, hit_tri, found, tests)) return true;
 
     vec3 lo = grid_sphere(0u).xyz;
     ivec3 dims = ivec3(floatBitsToUint(texelFetch(grid_texels, 1).xyz));
@@ -74,15 +67,7 @@ bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, 
     return found;
 }
 
-bool geometry_misses_cone(LightCone k) {
-    // As --accel spheres: every object's sphere, then its triangles (the grid's order permutes
-    // each object's run in place, so a run names the same triangles). The enclosure is object 0,
-    // skipped when frame.counts.y says so.
-    uint j;
-    for (j = frame.counts.y > 0u ? 1u : 0u; j < frame.counts.x; ++j)
-        if (sphere_meets_cone(objects[j].sphere.xyz, objects[j].sphere.w, k) &&
-            range_meets_cone(objects[j].range.x, objects[j].range.y, k))
-            return false;
-    return j >= frame.counts.x;  // a loop cut by the loop cap proves nothing
-}
+// As --accel spheres (the grid's order permutes each object's run in place, so a run names the
+// same triangles).
+bool geometry_misses_cone(LightCone k) { return objects_miss_cone(k); }
 #endif

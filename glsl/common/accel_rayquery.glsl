@@ -18,9 +18,7 @@ bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, 
     bool found = false;
     hit_tri = NO_TRIANGLE;
     Ray r = make_ray(o, d);
-    uint skipped = skip_enclosure ? frame.counts.y : 0u;
-    if (test_range(r, skipped, frame.counts.z - min(skipped, frame.counts.z), any_hit, tmax, hit_tri, found, tests))
-        return true;
+    if (test_enclosure(r, skip_enclosure, any_hit, tmax, hit_tri, found, tests)) return true;
     if (frame.dims.w == frame.counts.z) return found;  // nothing but the enclosure: no structure
     // Opaque geometry: the driver confirms every candidate itself, so one proceed call finishes
     // the query; a shadow ray stops at the first blocker it finds.

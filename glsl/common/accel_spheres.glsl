@@ -5,14 +5,8 @@
 #include "frame.glsl"
 #include "ranges.glsl"
 #include "cone.glsl"
+#include "objects.glsl"
 
-// Object record, 32 bytes (native/layouts.hpp Object): [0] bounding sphere (xyz centre, w radius),
-// [1] x first triangle, y count. Object 0 is the enclosure when there is one.
-struct Object {
-    vec4 sphere;
-    uvec4 range;
-};
-layout(set = 0, binding = HVK_BINDING_OBJECTS, std430) readonly buffer Objects { Object objects[]; };
 
 const bool ACCEL_HAS_BOUNDS = true;
 
@@ -33,13 +27,5 @@ bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, 
     return found;
 }
 
-bool geometry_misses_cone(LightCone k) {
-    // the enclosure is object 0, skipped when frame.counts.y says so (as in trace)
-    uint j;
-    for (j = frame.counts.y > 0u ? 1u : 0u; j < frame.counts.x; ++j)
-        if (sphere_meets_cone(objects[j].sphere.xyz, objects[j].sphere.w, k) &&
-            range_meets_cone(objects[j].range.x, objects[j].range.y, k))
-            return false;
-    return j >= frame.counts.x;  // a loop cut by the loop cap proves nothing
-}
+bool geometry_misses_cone(LightCone k) { return objects_miss_cone(k); }
 #endif

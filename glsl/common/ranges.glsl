@@ -1,6 +1,7 @@
 #ifndef HVK_RANGES_GLSL
 #define HVK_RANGES_GLSL
 // A run of consecutive triangles against one ray: the leaf of every accel mode.
+#include "frame.glsl"
 #include "intersect.glsl"
 
 // lavapipe before Mesa 24 (gallivm) ends every loop of an invocation once all loops together have
@@ -32,5 +33,14 @@ bool test_range(Ray r, uint first, uint count, bool any_hit, inout float tmax, i
     }
     if (COUNT_TESTS && i < first + count) g_truncated = true;
     return false;
+}
+
+// The enclosure's triangles (the first frame.counts.z), which a structure leaves out (their few
+// large faces would only bloat its bounds), tested apart; with skip_enclosure the first
+// frame.counts.y of them are not tested (the enclosure skip). Returns test_range's answer.
+bool test_enclosure(Ray r, bool skip_enclosure, bool any_hit, inout float tmax, inout uint hit_tri, inout bool found,
+                    inout uint tests) {
+    uint skipped = skip_enclosure ? frame.counts.y : 0u;
+    return test_range(r, skipped, frame.counts.z - min(skipped, frame.counts.z), any_hit, tmax, hit_tri, found, tests);
 }
 #endif

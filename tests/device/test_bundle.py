@@ -13,13 +13,11 @@ import dataclasses
 import numpy as np
 import numpy.typing as npt
 import pytest
-import trimesh
-from support import stability_rows
+from support import icosphere_scene, stability_rows
 
 from hybrid_vk.constants import value
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.measure import stability as st
-from hybrid_vk.mesh import place_mesh
 from hybrid_vk.native import FrameConfig, NativeError, Renderer
 from hybrid_vk.references import mirror as ref
 from hybrid_vk.scene import Scene, thesis_scene
@@ -149,11 +147,9 @@ def test_bit_identical_with_the_kdop_bound(renderer: Renderer, step: int, primar
     _identical(renderer, cfg, bundle_rows=8, bundle_bound="kdop")
 
 
-@pytest.fixture(scope="module")
-def icosphere_scene() -> Scene:
-    """A user mesh: a subdivided icosphere, cut by place_mesh into objects."""
-    mesh = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
-    return place_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int64), name="icosphere")
+@pytest.fixture(scope="module", name="icosphere_scene")
+def icosphere_scene_fixture() -> Scene:
+    return icosphere_scene()
 
 
 @pytest.mark.parametrize("primary", ["raster", "ray"])

@@ -18,12 +18,10 @@ import dataclasses
 import numpy as np
 import numpy.typing as npt
 import pytest
-import trimesh
-from support import stability_rows, with_light_backfaces
+from support import icosphere_scene, stability_rows, with_light_backfaces
 
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.measure import stability as st
-from hybrid_vk.mesh import place_mesh
 from hybrid_vk.native import FrameConfig, NativeError, Renderer
 from hybrid_vk.scene import thesis_scene
 
@@ -152,8 +150,7 @@ def test_a_moved_light_makes_the_tree_again(renderer: Renderer, choice: Choice) 
 
 
 def test_bit_identical_on_a_user_mesh(renderer: Renderer, choice: Choice) -> None:
-    mesh = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
-    scene = place_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int64), name="icosphere")
+    scene = icosphere_scene()
     upload(renderer, scene)
     for traversal in ("ray", "bundle"):
         assert (

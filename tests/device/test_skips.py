@@ -11,8 +11,7 @@ import dataclasses
 import numpy as np
 import numpy.typing as npt
 import pytest
-import trimesh
-from support import shadow_and_position, with_light_backfaces
+from support import icosphere_scene, shadow_and_position, with_light_backfaces
 
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.measure.stability import TILT, _lit_scene, _transform
@@ -243,8 +242,7 @@ def test_light_backface_skip_applied_only_where_exact(renderer: Renderer) -> Non
 def test_light_backface_skip_on_a_user_mesh_near_grazing_light(renderer: Renderer) -> None:
     """A closed user mesh lit nearly edge-on: many faces within a hair of the light's horizon, where
     the cull's margin decides; the images with and without it are the same."""
-    mesh = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
-    scene = place_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int64), name="icosphere")
+    scene = icosphere_scene()
     assert scene.closed
     upload(renderer, scene)
     for light in ((0.8, 4.2, -2.0), (3.6, 0.9, -3.0)):
