@@ -98,12 +98,9 @@ void to_general_layout(VkCommandBuffer cmd, const FrameOutputs& outputs) {
 // driver's structure, and the structure's ids.
 void bind_scene(const SceneBuffers& scene, uint32_t accel, Resources& r) {
     const bool bvh = accel == HVK_ACCEL_BVH, grid = accel == HVK_ACCEL_GRID;
-    r.buffer(HVK_BINDING_TRIANGLES, bvh    ? scene.bvh->triangles.buffer
-                                    : grid ? scene.grid->triangles.buffer
-                                           : scene.triangles.buffer);
-    r.texels(HVK_BINDING_TRI_TEXELS, bvh    ? scene.bvh->triangle_texels
-                                     : grid ? scene.grid->triangle_texels
-                                            : scene.triangle_texels);
+    const RayTriangles triangles = ray_triangles(scene, accel);
+    r.buffer(HVK_BINDING_TRIANGLES, triangles.buffer);
+    r.texels(HVK_BINDING_TRI_TEXELS, triangles.texels);
     r.buffer(HVK_BINDING_OBJECTS, scene.objects.buffer);
     r.buffer(HVK_BINDING_TRI_SHADING, scene.tri_shading.buffer);
     if (bvh) {

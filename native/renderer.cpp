@@ -74,10 +74,7 @@ double Renderer::configure(const hvk_config& cfg) {
     if (cfg.primary == HVK_PRIMARY_RASTER)
         ensure_raster_geometry(ctx_, *scene_, cfg, p.skip_backfaces, (cfg.skips & HVK_SKIP_OCCLUDED) != 0);
     if (cfg.shadows != HVK_SHADOWS_RAYS) ensure_map_vertices(ctx_, *scene_);
-    const bool whole = cfg.accel == HVK_ACCEL_BVH    ? scene_->bvh->triangle_texels_whole
-                       : cfg.accel == HVK_ACCEL_GRID ? scene_->grid->triangle_texels_whole
-                                                     : scene_->triangle_texels_whole;
-    if (cfg.triangle_fetch == HVK_FETCH_TEXEL && !whole)
+    if (cfg.triangle_fetch == HVK_FETCH_TEXEL && !ray_triangles(*scene_, cfg.accel).texels_whole)
         fail(HVK_ERROR_UNSUPPORTED, "the scene's triangles exceed maxTexelBufferElements " +
                                         std::to_string(ctx_.info().max_texel_buffer_elements) +
                                         "; read triangles from a storage buffer instead");

@@ -167,4 +167,12 @@ void ensure_map_vertices(const Context& ctx, SceneBuffers& scene) {
                              VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
 }
 
+RayTriangles ray_triangles(const SceneBuffers& scene, uint32_t accel) {
+    if (accel == HVK_ACCEL_BVH)
+        return {scene.bvh->triangles.buffer, scene.bvh->triangle_texels, scene.bvh->triangle_texels_whole};
+    if (accel == HVK_ACCEL_GRID)
+        return {scene.grid->triangles.buffer, scene.grid->triangle_texels, scene.grid->triangle_texels_whole};
+    return {scene.triangles.buffer, scene.triangle_texels, scene.triangle_texels_whole};
+}
+
 }  // namespace hvk

@@ -66,6 +66,15 @@ struct SceneBuffers {
     std::unique_ptr<GridBuffers> grid;              // grid.hpp ensure_grid
 };
 
+// The triangles the ray passes test under `accel` (HVK_ACCEL_*): the BVH's or the grid's own copy,
+// in its order, where that mode made one (ensure_bvh, ensure_grid), else the scene's.
+struct RayTriangles {
+    VkBuffer buffer;
+    VkBufferView texels;
+    bool texels_whole;  // the texel view spans every triangle (maxTexelBufferElements)
+};
+RayTriangles ray_triangles(const SceneBuffers& scene, uint32_t accel);
+
 // Positions (count, 3 corners, xyz) as v0/v1/v2 records; a non-finite coordinate is refused,
 // naming its triangle.
 std::vector<ShadowTriangle> shadow_triangles(const float* positions, uint32_t count);
