@@ -47,9 +47,10 @@ def measure(frames: int, modes: list[str]) -> list[dict[str, object]]:
             # light): one build varies by up to a third from run to run
             bvh = frame_config(scene, WIDTH, HEIGHT, spp=SPP, accel="bvh")
             light = (*bvh.light_center, bvh.light_radius) if bvh.bvh_sah == "light" else None
-            builds = [build_bvh(scene.triangles()[ROOM:], bvh.bvh_sah, light).build_ms
-                      for _ in range(5 if "bvh" in modes else 0)]  # fmt: skip
-            build_ms = float(np.median(builds)) if builds else float("nan")
+            build_ms = float("nan")  # only bvh rows read it
+            if "bvh" in modes:
+                build_ms = float(np.median([build_bvh(scene.triangles()[ROOM:], bvh.bvh_sah, light).build_ms
+                                            for _ in range(5)]))  # fmt: skip
             for accel, steps in STEPS.items():
                 if accel not in modes or step not in steps or (accel == "rayquery" and not r.device.ray_query):
                     continue
