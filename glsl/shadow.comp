@@ -134,17 +134,9 @@ void count_walk(uint before) {
 #endif
 }
 
-// The occluder cache: the triangle that blocked a pixel's last blocked ray is tested first
-// (Haines & Greenberg 1986, "The light buffer": the shadow cache). Exact only where a hit the
-// cache finds is one the ray's walk would find too: any-hit rays with the watertight test, in a
-// mode whose walk culls no triangle that test hits (accel.glsl ACCEL_OCCLUDER_CACHE).
-const bool CACHE_EXACT = ANY_HIT && INTERSECT == INTERSECT_WATERTIGHT;
-
 // Samples [first, end) of pixel px, each traced by its own walk: the blocked count. `stopped`:
 // adaptive sampling stopped after its first round.
 float cast_rays(uvec2 px, Surface q, uint first, uint end, inout uint tests, out bool stopped, inout Aux aux) {
-    const bool OCCLUDER_CACHE = CACHE_EXACT && ACCEL_OCCLUDER_CACHE;
-    uint occluder = NO_TRIANGLE;
     float blocked = 0.0;
     stopped = false;
     uint s;
@@ -167,14 +159,9 @@ float cast_rays(uvec2 px, Surface q, uint first, uint end, inout uint tests, out
         float tmax = 1.0;  // the segment ends at its light point
         uint hit;
         // HVK_SKIP_ENCLOSURE: frame.counts.y is 0 unless the host proved the skip exact.
-        float t;
-        bool tries_cache = OCCLUDER_CACHE && occluder != NO_TRIANGLE;
-        if (COUNT_TESTS && tries_cache) tests++;
-        bool cached = tries_cache && hit_triangle(make_ray(q.o, d), occluder, tmax, t);
         uint before = g_box_tests;
-        bool blocks = cached || trace(q.o, d, ANY_HIT, true, tmax, hit, tests);
+        bool blocks = trace(q.o, d, ANY_HIT, true, tmax, hit, tests);
         count_walk(before);
-        if (OCCLUDER_CACHE && blocks && !cached) occluder = hit;
         blocked += blocks ? 1.0 : 0.0;
         aux_sample(aux, s, blocks, tmax * length(d));
     }
@@ -191,9 +178,11 @@ float cast_rays_bundled(uvec2 px, Surface q, bool casts, bool bundled, inout uin
                         inout Aux aux) {
     float blocked = 0.0;
     stopped = false;
-    // The occluder cache of a pixel whose bundle overflowed (CACHE_EXACT): the tree's walk culls
-    // no box holding a triangle the watertight test hits (BOX_FAR_SCALE, bvh.glsl).
-    const bool OCCLUDER_CACHE = CACHE_EXACT;
+    // The occluder cache of a pixel whose bundle overflowed: the triangle that blocked its last
+    // blocked ray is tested first (Haines & Greenberg's shadow cache, 1986). Exact only where a
+    // hit the cache finds is one the walk would find too: any-hit rays with the watertight test,
+    // whose walk culls no box holding a triangle that test hits (BOX_FAR_SCALE, bvh.glsl).
+    const bool OCCLUDER_CACHE = ANY_HIT && INTERSECT == INTERSECT_WATERTIGHT;
     uint occluder = NO_TRIANGLE;
     uint first;
     for (first = 0u; first < SPP;) {

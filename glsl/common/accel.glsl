@@ -11,9 +11,7 @@
 //     two ends are strictly inside a convex enclosure cannot cross its faces.
 //   bool geometry_misses_cone(LightCone k)
 //     true only when no triangle can meet the cone (lit.glsl); false whenever it cannot tell.
-// and two constants: ACCEL_HAS_BOUNDS, whether it has bounds to test a cone against at all, and
-// ACCEL_OCCLUDER_CACHE, whether the shadow pass's per-ray casts try the triangle that blocked the
-// pixel's previous ray first (shadow.comp cast_rays).
+// and ACCEL_HAS_BOUNDS: whether it has bounds to test a cone against at all.
 #include "hvk_constants.h"
 #ifndef HVK_VARIANT_ACCEL
 #error "compile with -DHVK_VARIANT_ACCEL=<HVK_ACCEL_* value>"

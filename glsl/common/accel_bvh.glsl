@@ -9,9 +9,6 @@
 #define HVK_ACCEL_BUNDLES  // bundle traversal (bundle.glsl) is available
 
 const bool ACCEL_HAS_BOUNDS = true;
-// Per-ray walks stay plain: they are what the bundle A/B measures against (bundle traversal's
-// fallback walks try the cache, shadow.comp cast_rays_bundled).
-const bool ACCEL_OCCLUDER_CACHE = false;
 
 // trace() (accel.glsl) with the tree walked from node `start`, entry `thread_start` (see trace_bvh).
 bool trace_from(uint start, uint thread_start, vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri,

@@ -19,9 +19,6 @@ vec4 grid_sphere(uint i) { return texelFetch(grid_texels, int(2u * i)); }
 uvec2 grid_range(uint i) { return floatBitsToUint(texelFetch(grid_texels, int(2u * i + 1u)).xy); }
 
 const bool ACCEL_HAS_BOUNDS = true;
-// The walk culls no triangle the watertight test hits (spheres padded past their rounding, cells
-// registered with slack): a hit the cache finds is one the walk finds too (shadow.comp cast_rays).
-const bool ACCEL_OCCLUDER_CACHE = true;
 const uint GRID_CELL_BASE = 2u;
 
 bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri, inout uint tests) {

@@ -6,7 +6,6 @@
 #include "cone.glsl"
 
 const bool ACCEL_HAS_BOUNDS = false;  // the host refuses the certainly-lit skip here
-const bool ACCEL_OCCLUDER_CACHE = false;  // the thesis's unoptimized run, as it ran
 
 bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri, inout uint tests) {
     bool found = false;

@@ -13,8 +13,6 @@
 layout(set = 0, binding = HVK_BINDING_TLAS) uniform accelerationStructureEXT tlas;
 
 const bool ACCEL_HAS_BOUNDS = false;  // nothing to test a cone against: the host refuses the lit skip
-// The driver's triangle test is not ours: a hit ours finds need not be one the query finds.
-const bool ACCEL_OCCLUDER_CACHE = false;
 
 bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri, inout uint tests) {
     bool found = false;

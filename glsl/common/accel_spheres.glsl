@@ -9,7 +9,6 @@
 
 
 const bool ACCEL_HAS_BOUNDS = true;
-const bool ACCEL_OCCLUDER_CACHE = false;  // the thesis's cull, as it ran
 
 bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri, inout uint tests) {
     bool found = false;
