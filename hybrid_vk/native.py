@@ -549,6 +549,11 @@ class SceneStats:
     grid_bytes: int
     grid_light_backfaces: int  # how many faces the grid's references leave out
 
+    def build_ms(self, accel: str) -> float | None:
+        """The build of accel mode `accel`'s structure: the BVH's, the driver's (rayquery) or the
+        grid's; None for none and spheres, which build none."""
+        return {"bvh": self.bvh_build_ms, "rayquery": self.as_build_ms, "grid": self.grid_build_ms}.get(accel)
+
     @property
     def skipped_faces(self) -> str:
         """The skipped cube faces as '+y' or '+y -z', '-' for none (a shadow-map frame)."""

@@ -146,11 +146,6 @@ def _median(v: list[float]) -> float:
     return float(np.median(v)) if v else float("nan")
 
 
-def built_ms(stats: SceneStats, mode: str) -> float:
-    """The build of our accel mode's structure: the driver's (rayquery), the grid, or the BVH."""
-    return {"rayquery": stats.as_build_ms, "grid": stats.grid_build_ms}.get(mode, stats.bvh_build_ms)
-
-
 def tool_name(mode: str) -> str:
     """Our accel mode's name among the tools: "hybridvk" for bvh, "hybridvk <mode>" for the others."""
     return "hybridvk" if mode == "bvh" else f"hybridvk {mode}"
@@ -309,7 +304,7 @@ def step_rows(run: StepRun, args: argparse.Namespace, stamp: dict[str, str]) -> 
         rows.append({
             **base, "tool": name, "version": f"accel {mode}, skips {applied}",
             "threads": ours_row["threads"], "cores_busy": _median(tm.cores), "rays_cast": counted.rays_cast,
-            "build_ms": built_ms(other.scene_stats(), mode),
+            "build_ms": other.scene_stats().build_ms(mode),
             "first_query_ms": run.first_ms[name], "shadow_ms": _median(tm.shadow),
             "shadow_ms_min": min(tm.shadow), "shadow_ms_max": max(tm.shadow), "mrays_per_s": mrays,
             "primary_ms": _median(tm.primary), "frame_ms": _median(tm.frame), "fps": fps,

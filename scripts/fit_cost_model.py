@@ -61,15 +61,15 @@ def measure(frames: int, modes: list[str]) -> list[dict[str, object]]:
                 # bvh: a fresh host build of the same triangles; rayquery: the driver's build of this
                 # scene; grid: its build for this configuration
                 stats = r.scene_stats()
-                built = {"bvh": build_ms, "rayquery": stats.as_build_ms, "grid": stats.grid_build_ms}.get(accel, "")
+                built = build_ms if accel == "bvh" else stats.build_ms(accel)
                 rows.append({"device": r.device.name, "driver": r.device.driver, "width": WIDTH, "height": HEIGHT,
                              "spp": SPP, "step": step, "triangles": scene.triangle_count,
                              "objects": len(scene.object_ranges), "accel": accel, "intersect": cfg.intersect,
                              "sampler": cfg.sampler, "frames": frames, "shadow_ms": shadow_ms,
-                             "build_ms": built, **stamp})  # fmt: skip
+                             "build_ms": "" if built is None else built, **stamp})  # fmt: skip
                 print(
                     f"step {step:2d} {accel:8s} shadow {shadow_ms:9.1f} ms"
-                    + (f"  build {built:.1f} ms" if built != "" else "")
+                    + (f"  build {built:.1f} ms" if built is not None else "")
                 )
     return rows
 
