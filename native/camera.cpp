@@ -75,6 +75,11 @@ FrameParams frame_params(const hvk_config& c, const SceneBuffers& scene, bool sk
                 thread_root};
     p.ray = {c.shadow_offset, scene.ulp_origin_offset, scene.ulp_origin_threshold, 0};
     if (map != nullptr) p.map = {1.0f / map->far, float(c.map_size), map->nearest, c.map_bias};
+    if (c.accel == HVK_ACCEL_GRID && scene.grid) {
+        p.grid_lo = scene.grid->frame.lo;
+        p.grid_cell = scene.grid->frame.cell_size;
+        p.grid_dims = scene.grid->frame.dims;
+    }
     return p;
 }
 

@@ -105,12 +105,11 @@ HostGrid build_grid(const std::vector<ShadowTriangle>& triangles, const std::vec
     for (size_t k = first_object; k < objects.size(); ++k) for_cells(objects[k], [&](size_t c) { ++per_cell[c + 1]; });
     for (size_t c = 0; c < cells; ++c) per_cell[c + 1] += per_cell[c];
     const size_t references = per_cell[cells];
-    const uint32_t cell_base = 2, reference_base = uint32_t(cell_base + cells);
+    const uint32_t reference_base = uint32_t(cells);
     g.records.resize(reference_base + references);
-    g.records[0] = {lo_f, {dims[0], dims[1], dims[2], 0}};
-    g.records[1] = {cs_f, {0, 0, 0, 0}};
+    g.frame = {lo_f, cs_f, {dims[0], dims[1], dims[2], 0}};
     for (size_t c = 0; c < cells; ++c)
-        g.records[cell_base + c] = {{0, 0, 0, 0}, {reference_base + per_cell[c], per_cell[c + 1] - per_cell[c], 0, 0}};
+        g.records[c] = {{0, 0, 0, 0}, {reference_base + per_cell[c], per_cell[c + 1] - per_cell[c], 0, 0}};
     std::vector<uint32_t> fill(per_cell.begin(), per_cell.end() - 1);
     for (size_t k = first_object; k < objects.size(); ++k)
         for_cells(objects[k], [&](size_t c) {
@@ -140,6 +139,7 @@ void ensure_grid(const Context& ctx, SceneBuffers& s, const GridRecipe& recipe) 
     b->triangle_texels_whole = texel_view_whole(ctx, b->triangles);
     b->ids = make_uploaded_buffer(ctx, host.ids.data(), host.ids.size() * sizeof(uint32_t),
                                   VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    b->frame = host.frame;
     b->stats = host.stats;
     b->stats.bytes = host.records.size() * sizeof(Object) + host.triangles.size() * sizeof(ShadowTriangle) +
                      host.ids.size() * sizeof(uint32_t);

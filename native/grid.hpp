@@ -31,6 +31,14 @@ struct GridRecipe {
     bool operator==(const GridRecipe& o) const { return light_backfaces == o.light_backfaces && light == o.light; }
 };
 
+// Where the grid lies, as the walk reads it from the frame's parameters (frame.glsl grid_lo,
+// grid_cell, grid_dims): the same for every ray, so a uniform read, not a texel fetch a ray.
+struct GridFrame {
+    Vec4 lo{};         // lower corner (float32, as the cells were registered against it)
+    Vec4 cell_size{};  // xyz
+    UVec4 dims{};      // cells along x, y, z
+};
+
 struct GridStats {
     std::array<uint32_t, 3> dims{};
     uint32_t cells = 0;
@@ -41,10 +49,9 @@ struct GridStats {
 };
 
 // The grid on the host. Records, as RGBA32F texels two a record (glsl/common/accel_grid.glsl):
-//   [0] sphere.xyz = the grid's lower corner, range.xyz = cells along x, y, z
-//   [1] sphere.xyz = a cell's size
-//   [2, 2 + cells) one per cell, x fastest: range.x = its first reference record, range.y = count
+//   [0, cells) one per cell, x fastest: range.x = its first reference record, range.y = count
 //   then the references: Object records, range.x = first triangle (grid order), range.y = count
+// and the cells' placement (GridFrame), which the frame's parameters carry.
 // An object is listed in every cell its sphere's bounding box meets, grown by 1e-3 of a cell so a
 // DDA step rounded across a cell face still finds it.
 // triangles: the enclosure's first, then each object's in place with the ones its references run
@@ -53,6 +60,7 @@ struct HostGrid {
     std::vector<Object> records;
     std::vector<ShadowTriangle> triangles;
     std::vector<uint32_t> ids;
+    GridFrame frame;
     GridStats stats;
 };
 HostGrid build_grid(const std::vector<ShadowTriangle>& triangles, const std::vector<Object>& objects,
@@ -62,6 +70,7 @@ struct GridBuffers {
     Buffer records, triangles, ids;
     UniqueBufferView record_texels, triangle_texels;
     bool record_texels_whole = false, triangle_texels_whole = false;
+    GridFrame frame;
     GridStats stats;
     GridRecipe recipe;
 };

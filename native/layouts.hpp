@@ -27,10 +27,14 @@ struct FrameParams {
                    // texel
     Vec4 ray;      // shadow-ray origin: fixed offset; ulp rule's absolute offset and its threshold
     Vec4 map;      // shadow map (0 with rays): 1 / far, face size in texels, nearest blocker distance, bias
+    Vec4 grid_lo;  // --accel grid (0 otherwise): grid.hpp GridFrame
+    Vec4 grid_cell;
+    UVec4 grid_dims;
 };
-static_assert(sizeof(FrameParams) == 64 + 10 * 16, "FrameParams must match frame.glsl");
+static_assert(sizeof(FrameParams) == 64 + 13 * 16, "FrameParams must match frame.glsl");
 static_assert(offsetof(FrameParams, eye) == 64 && offsetof(FrameParams, dims) == 160 &&
-                  offsetof(FrameParams, ray) == 192,
+                  offsetof(FrameParams, ray) == 192 && offsetof(FrameParams, grid_lo) == 224 &&
+                  offsetof(FrameParams, grid_dims) == 256,
               "FrameParams member offsets must match frame.glsl");
 
 // 48 bytes: the corners v0, v1, v2 (w unused), exactly the floats the caller gave. The

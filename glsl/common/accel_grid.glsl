@@ -10,16 +10,15 @@
 #include "objects.glsl"  // the certainly-lit skip's cone test
 
 
-// The grid's records as RGBA32F texels, two a record (native/grid.hpp HostGrid): [0] lower corner
-// and cells per axis, [1] cell size, then a record per cell (first reference, count), then the
-// references (sphere; first triangle, count). Texels: on lavapipe a storage read whose address
-// differs per lane is a scalar loop, a texel fetch is not (native/layouts.hpp BvhNode).
+// The grid's records as RGBA32F texels, two a record (native/grid.hpp HostGrid): a record per cell
+// (first reference, count), then the references (sphere; first triangle, count). Texels: on
+// lavapipe a storage read whose address differs per lane is a scalar loop, a texel fetch is not
+// (native/layouts.hpp BvhNode). Where the cells lie comes with the frame's parameters.
 layout(set = 0, binding = HVK_BINDING_GRID_TEXELS) uniform textureBuffer grid_texels;
 vec4 grid_sphere(uint i) { return texelFetch(grid_texels, int(2u * i)); }
 uvec2 grid_range(uint i) { return floatBitsToUint(texelFetch(grid_texels, int(2u * i + 1u)).xy); }
 
 const bool ACCEL_HAS_BOUNDS = true;
-const uint GRID_CELL_BASE = 2u;
 
 bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri, inout uint tests) {
     bool found = false;
@@ -27,9 +26,9 @@ bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, 
     Ray r = make_ray(o, d);
     if (test_enclosure(r, skip_enclosure, any_hit, tmax, hit_tri, found, tests)) return true;
 
-    vec3 lo = grid_sphere(0u).xyz;
-    ivec3 dims = ivec3(floatBitsToUint(texelFetch(grid_texels, 1).xyz));
-    vec3 cs = grid_sphere(1u).xyz;
+    vec3 lo = frame.grid_lo.xyz;
+    ivec3 dims = ivec3(frame.grid_dims.xyz);
+    vec3 cs = frame.grid_cell.xyz;
     vec3 hi = lo + vec3(dims) * cs;
     // An axis the ray all but parallels does not move: no step along it, its slabs at +-infinity.
     bvec3 moves = greaterThanEqual(abs(d), vec3(1e-30));
@@ -45,7 +44,7 @@ bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, 
     vec3 tdelta = cs * abs(inv);
     bool walked = false;  // the walk ended by its own test, not by a loop cap (ranges.glsl)
     for (;;) {
-        uvec2 cell = grid_range(GRID_CELL_BASE + uint(c.x + dims.x * (c.y + dims.y * c.z)));
+        uvec2 cell = grid_range(uint(c.x + dims.x * (c.y + dims.y * c.z)));
         uint i;
         for (i = cell.x; i < cell.x + cell.y; ++i) {
             if (COUNT_TESTS) g_box_tests++;

@@ -22,6 +22,9 @@ struct FrameParams {
                         // distance from the light's centre times x), y texels along a face, z the
                         // nearest distance any map geometry has from the centre, w the lookup's
                         // normal offset in texel footprints
+    vec4 grid_lo;       // --accel grid (0 otherwise; native/grid.hpp GridFrame): xyz lower corner
+    vec4 grid_cell;     // xyz a cell's size
+    uvec4 grid_dims;    // xyz cells along each axis
 };
 
 layout(set = 0, binding = HVK_BINDING_FRAME, std140) uniform Frame { FrameParams frame; };
