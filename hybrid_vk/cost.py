@@ -18,6 +18,7 @@ capped driver, ray queries without the extension) is never chosen: the library's
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from .frame import frame_config
 from .native import HVK_ERROR_UNSUPPORTED, NativeError, Renderer
@@ -27,29 +28,43 @@ from .scene import Scene
 NS_PER_SCENE_TRIANGLE_NONE = 4.09
 NS_PER_SPHERE_TEST = 1.848
 SPHERES_FIXED_NS = 78.05
-BVH_LOG_NS = (-0.00687511, 0.180246, -1.12666, 5.0371)
-BVH_TRIANGLE_RANGE = (24.0, 472392.0)
-BVH_BUILD_NS_PER_TRIANGLE = 575.5
-RAY_QUERY_LOG_NS = (0.000561401, -0.0411204, 0.911135, 1.34344)
-RAY_QUERY_TRIANGLE_RANGE = (24.0, 472392.0)
-RAY_QUERY_BUILD_NS_PER_TRIANGLE = 161.3
-GRID_LOG_NS = (-0.00104816, 0.0258951, 0.0237039, 2.95001)
-GRID_TRIANGLE_RANGE = (24.0, 472392.0)
-GRID_BUILD_NS_PER_TRIANGLE = 45.42
 
 
-def structure_ns(coeffs: tuple[float, ...], triangles: int, calibrated: tuple[float, float]) -> float:
-    """ns per ray of a structure over `triangles` triangles: exp(polynomial in ln triangles), highest
-    power first; outside `calibrated` the tangent line in log-log at the nearer end (below it, never
-    falling)."""
-    lo, hi = (math.log(v) for v in calibrated)
-    x = math.log(max(triangles, 1))
-    end = min(max(x, lo), hi)
-    value = sum(c * end ** (len(coeffs) - 1 - i) for i, c in enumerate(coeffs))
-    slope = sum((len(coeffs) - 1 - i) * c * end ** (len(coeffs) - 2 - i) for i, c in enumerate(coeffs[:-1]))
-    if x < lo:  # a smaller scene never costs more (the cubic may fall at its low end, where the cost is flat)
-        slope = max(slope, 0.0)
-    return math.exp(value + slope * (x - end))
+@dataclass(frozen=True)
+class StructureModel:
+    """A structure's cost over the triangles inside it: per ray, exp(polynomial in ln triangles),
+    highest power first, fitted over `triangle_range`; and a one-off build."""
+
+    log_ns: tuple[float, ...]
+    triangle_range: tuple[float, float]
+    build_ns_per_triangle: float
+
+    def ns_per_ray(self, triangles: int) -> float:
+        """Outside the calibrated range, the tangent line in log-log at the nearer end (below it,
+        never falling)."""
+        lo, hi = (math.log(v) for v in self.triangle_range)
+        x = math.log(max(triangles, 1))
+        end = min(max(x, lo), hi)
+        c, n = self.log_ns, len(self.log_ns)
+        value = sum(c[i] * end ** (n - 1 - i) for i in range(n))
+        slope = sum((n - 1 - i) * c[i] * end ** (n - 2 - i) for i in range(n - 1))
+        if x < lo:  # a smaller scene never costs more (the cubic may fall at its low end, where the cost is flat)
+            slope = max(slope, 0.0)
+        return math.exp(value + slope * (x - end))
+
+    def build_ms(self, triangles: int) -> float:
+        return triangles * self.build_ns_per_triangle * 1e-6
+
+
+# The modes with a structure, as scripts/fit_cost_model.py prints them.
+STRUCTURES: dict[str, StructureModel] = {
+    "bvh": StructureModel(log_ns=(-0.00687511, 0.180246, -1.12666, 5.0371), triangle_range=(24, 472392),
+                          build_ns_per_triangle=575.5),
+    "rayquery": StructureModel(log_ns=(0.000561401, -0.0411204, 0.911135, 1.34344), triangle_range=(24, 472392),
+                               build_ns_per_triangle=161.3),
+    "grid": StructureModel(log_ns=(-0.00104816, 0.0258951, 0.0237039, 2.95001), triangle_range=(24, 472392),
+                           build_ns_per_triangle=45.42),
+}  # fmt: skip
 
 
 def predicted_ms(scene: Scene, width: int, height: int, *, spp: int, frames: int) -> dict[str, float]:
@@ -57,17 +72,10 @@ def predicted_ms(scene: Scene, width: int, height: int, *, spp: int, frames: int
     rays = width * height * spp
     m, k = scene.triangle_count, len(scene.object_ranges)
     inside = max(m - scene.enclosure_triangles, 1)
-    per_ray = {
-        "none": m * NS_PER_SCENE_TRIANGLE_NONE,
-        "spheres": k * NS_PER_SPHERE_TEST + SPHERES_FIXED_NS,
-        "bvh": structure_ns(BVH_LOG_NS, inside, BVH_TRIANGLE_RANGE),
-        "rayquery": structure_ns(RAY_QUERY_LOG_NS, inside, RAY_QUERY_TRIANGLE_RANGE),
-        "grid": structure_ns(GRID_LOG_NS, inside, GRID_TRIANGLE_RANGE),
-    }
+    per_ray = {"none": m * NS_PER_SCENE_TRIANGLE_NONE, "spheres": k * NS_PER_SPHERE_TEST + SPHERES_FIXED_NS}
     out = {mode: rays * ns * frames * 1e-6 for mode, ns in per_ray.items()}
-    out["bvh"] += inside * BVH_BUILD_NS_PER_TRIANGLE * 1e-6
-    out["rayquery"] += inside * RAY_QUERY_BUILD_NS_PER_TRIANGLE * 1e-6
-    out["grid"] += inside * GRID_BUILD_NS_PER_TRIANGLE * 1e-6
+    for mode, model in STRUCTURES.items():
+        out[mode] = rays * model.ns_per_ray(inside) * frames * 1e-6 + model.build_ms(inside)
     return out
 
 

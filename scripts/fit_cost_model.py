@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hybrid_vk.cost import StructureModel
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.native import Renderer, build_bvh
 from hybrid_vk.provenance import source_commit, utc_now
@@ -77,7 +78,7 @@ def measure(frames: int, modes: list[str]) -> list[dict[str, object]]:
 LOG_DEGREE = 3
 
 
-def fit(rows: list[dict[str, object]]) -> dict[str, object]:
+def fit(rows: list[dict[str, object]]) -> dict[str, float | StructureModel]:
     """cost.py's constants from the rows (ns per ray; ns per triangle for the build)."""
     rays = WIDTH * HEIGHT * SPP
 
@@ -90,9 +91,10 @@ def fit(rows: list[dict[str, object]]) -> dict[str, object]:
     none = float(m @ ns / (m @ m))
     k, ns = series("spheres", "objects")
     per_object, fixed = np.polyfit(k, ns, 1)
-    out = {"NS_PER_SCENE_TRIANGLE_NONE": none, "NS_PER_SPHERE_TEST": float(per_object),
-           "SPHERES_FIXED_NS": float(fixed)}  # fmt: skip
-    for accel, prefix in (("bvh", "BVH"), ("rayquery", "RAY_QUERY"), ("grid", "GRID")):
+    out: dict[str, float | StructureModel] = {"NS_PER_SCENE_TRIANGLE_NONE": none,
+                                              "NS_PER_SPHERE_TEST": float(per_object),
+                                              "SPHERES_FIXED_NS": float(fixed)}  # fmt: skip
+    for accel in ("bvh", "rayquery", "grid"):
         if not any(row["accel"] == accel for row in rows):
             continue
         m, ns = series(accel, "triangles")
@@ -101,9 +103,9 @@ def fit(rows: list[dict[str, object]]) -> dict[str, object]:
         tris = np.array([float(row["triangles"]) - ROOM for row in sel])  # type: ignore[arg-type]
         build = np.array([float(row["build_ms"]) * 1e6 for row in sel])  # type: ignore[arg-type]
         ratio = tris / build  # least squares of the relative error, so the large builds do not rule alone
-        out |= {f"{prefix}_LOG_NS": tuple(float(c) for c in coeffs),
-                f"{prefix}_TRIANGLE_RANGE": (float(m.min() - ROOM), float(m.max() - ROOM)),
-                f"{prefix}_BUILD_NS_PER_TRIANGLE": float(ratio.sum() / (ratio @ ratio))}  # fmt: skip
+        out[accel] = StructureModel(log_ns=tuple(float(c) for c in coeffs),
+                                    triangle_range=(float(m.min() - ROOM), float(m.max() - ROOM)),
+                                    build_ns_per_triangle=float(ratio.sum() / (ratio @ ratio)))  # fmt: skip
     return out
 
 
@@ -125,8 +127,13 @@ def main() -> None:
     rows.sort(key=lambda row: (int(str(row["step"])), list(STEPS).index(str(row["accel"]))))
     write_csv(rows, args.out, COLUMNS)
     for name, value in fit(rows).items():
-        shown = f"({', '.join(f'{v:.6g}' for v in value)})" if isinstance(value, tuple) else f"{value:.4g}"
-        print(f"{name} = {shown}")
+        if isinstance(value, StructureModel):  # an entry of STRUCTURES
+            coeffs = ", ".join(f"{v:.6g}" for v in value.log_ns)
+            lo, hi = value.triangle_range
+            print(f'    "{name}": StructureModel(log_ns=({coeffs}), triangle_range=({lo:.6g}, {hi:.6g}), '
+                  f"build_ns_per_triangle={value.build_ns_per_triangle:.4g}),")  # fmt: skip
+        else:
+            print(f"{name} = {value:.4g}")
 
 
 if __name__ == "__main__":

@@ -8,13 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from hybrid_vk.cost import (
-    BVH_BUILD_NS_PER_TRIANGLE,
-    GRID_BUILD_NS_PER_TRIANGLE,
-    RAY_QUERY_BUILD_NS_PER_TRIANGLE,
-    choose_accel,
-    predicted_ms,
-)
+from hybrid_vk.cost import STRUCTURES, choose_accel, predicted_ms
 from hybrid_vk.frame import upload
 from hybrid_vk.native import Renderer
 from hybrid_vk.options import RayOptions
@@ -38,10 +32,8 @@ def test_model_matches_its_calibration_runs(row: dict[str, str]) -> None:
     w, h, spp = int(row["width"]), int(row["height"]), int(row["spp"])
     predicted = predicted_ms(scene, w, h, spp=spp, frames=1)[mode]
     measured = float(row["shadow_ms"])
-    per_triangle = {"bvh": BVH_BUILD_NS_PER_TRIANGLE, "rayquery": RAY_QUERY_BUILD_NS_PER_TRIANGLE,
-                    "grid": GRID_BUILD_NS_PER_TRIANGLE}  # fmt: skip
-    if mode in per_triangle:
-        build = (scene.triangle_count - scene.enclosure_triangles) * per_triangle[mode] * 1e-6
+    if mode in STRUCTURES:
+        build = STRUCTURES[mode].build_ms(scene.triangle_count - scene.enclosure_triangles)
         predicted -= build
         if float(row["build_ms"]) > 10.0:
             assert build == pytest.approx(float(row["build_ms"]), rel=0.25)
@@ -52,16 +44,13 @@ def test_structure_cost_continues_smoothly_past_its_calibration() -> None:
     """Beyond the calibrated triangle counts the cubic gives way to its tangent in log-log: no
     jump at the ends, a cost that keeps growing with the scene, and below the range one that never
     grows as the scene shrinks."""
-    from hybrid_vk.cost import BVH_LOG_NS, BVH_TRIANGLE_RANGE, structure_ns
-
-    lo, hi = BVH_TRIANGLE_RANGE
-    at_end = structure_ns(BVH_LOG_NS, int(hi), BVH_TRIANGLE_RANGE)
-    assert structure_ns(BVH_LOG_NS, int(hi) + 1, BVH_TRIANGLE_RANGE) == pytest.approx(at_end, rel=1e-5)
-    assert structure_ns(BVH_LOG_NS, int(hi) * 10, BVH_TRIANGLE_RANGE) > at_end
-    assert structure_ns(BVH_LOG_NS, int(lo) - 1, BVH_TRIANGLE_RANGE) == pytest.approx(
-        structure_ns(BVH_LOG_NS, int(lo), BVH_TRIANGLE_RANGE), rel=0.05
-    )
-    assert 0 < structure_ns(BVH_LOG_NS, 1, BVH_TRIANGLE_RANGE) <= structure_ns(BVH_LOG_NS, int(lo), BVH_TRIANGLE_RANGE)
+    bvh = STRUCTURES["bvh"]
+    lo, hi = (int(v) for v in bvh.triangle_range)
+    at_end = bvh.ns_per_ray(hi)
+    assert bvh.ns_per_ray(hi + 1) == pytest.approx(at_end, rel=1e-5)
+    assert bvh.ns_per_ray(hi * 10) > at_end
+    assert bvh.ns_per_ray(lo - 1) == pytest.approx(bvh.ns_per_ray(lo), rel=0.05)
+    assert 0 < bvh.ns_per_ray(1) <= bvh.ns_per_ray(lo)
 
 
 @pytest.mark.parametrize(("step", "cheapest"), [(1, "bvh"), (4, "bvh"), (9, "grid")])
