@@ -80,7 +80,7 @@ option(HVK_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer"
 add_library(hybridvk SHARED
   native/accel_structure.cpp native/api.cpp native/binding_table.cpp native/buffers.cpp native/bvh.cpp native/bvh_cache.cpp native/bvh_thread.cpp
   native/backfaces.cpp native/camera.cpp native/check.cpp native/config.cpp native/context.cpp native/enclosure.cpp
-  native/grid.cpp native/light_backfaces.cpp
+  native/grid.cpp native/light_backfaces.cpp native/receiver_faces.cpp
   native/frame.cpp native/loop_probe.cpp native/pass.cpp native/pass_composite.cpp native/pass_denoise.cpp
   native/pass_primary.cpp
   native/pass_map.cpp native/pass_map_lookup.cpp native/pass_raster.cpp native/pass_shadow.cpp native/pipelines.cpp

@@ -91,20 +91,39 @@ const bool BUNDLES = TRAVERSAL == HVK_TRAVERSAL_BUNDLE;  // bundle.glsl
 const bool BUNDLES = false;
 #endif
 
-// A pixel's surface point p (hit: there is one), its normal n and its rays' origin o.
+// A pixel's surface point p (hit: there is one), its normal n and its rays' origin o; `object`:
+// k + 1 where object k lies wholly behind the plane of p's triangle as n faces (raster.frag), else 0.
 struct Surface {
     vec3 p, n, o;
     bool hit;
+    uint object;
 };
 
 Surface surface_at(ivec2 ip) {
     vec4 position = imageLoad(g_position, ip);
+    vec4 normal = imageLoad(g_normal, ip);
     Surface s;
     s.p = position.xyz;
     s.hit = position.w != 0.0;
-    s.n = imageLoad(g_normal, ip).xyz;
+    s.n = normal.xyz;
+    s.object = uint(normal.w);
     s.o = shadow_origin(s.p, s.n);
     return s;
+}
+
+// The receiver skip (HVK_ACCEL_RECEIVER_SKIP): the ray to light point x may leave out the receiver's
+// own object where the segment lies wholly in front of the plane of the receiver's triangle, which
+// that object lies behind to within a quarter of the least push the ulp rule gives the triangle
+// (native/receiver_faces.hpp): then no triangle of it meets the segment. The push moves the origin
+// in front of the plane by o - p along n, several times the G-buffer p's own distance from it
+// (origin.glsl), so o clears the margin; x clears it where it lies twice the push in front of p.
+// With the ulp rule, whose push the host bounded, and the watertight test alone: it reports no hit
+// on a triangle the segment misses, where Moller-Trumbore's rounding near an edge can (its
+// self-hits are what `hybridvk stability` measures).
+const bool RECEIVER_SKIP = INTERSECT == INTERSECT_WATERTIGHT && ORIGIN == ORIGIN_ULP;
+bool receiver_clear(Surface q, vec3 x) {
+    float push = dot(q.n, q.o - q.p);
+    return push > 0.0 && dot(q.n, x - q.p) > 2.0 * push;
 }
 
 const uint PIXEL_CASTS = 0u;    // rays to cast
@@ -137,6 +156,9 @@ void count_walk(uint before) {
 // Samples [first, end) of pixel px, each traced by its own walk: the blocked count. `stopped`:
 // adaptive sampling stopped after its first round.
 float cast_rays(uvec2 px, Surface q, uint first, uint end, inout uint tests, out bool stopped, inout Aux aux) {
+#ifdef HVK_ACCEL_RECEIVER_SKIP
+    vec4 receiver = RECEIVER_SKIP ? receiver_sphere(q.object) : NO_SPHERE;
+#endif
     float blocked = 0.0;
     stopped = false;
     uint s;
@@ -159,6 +181,9 @@ float cast_rays(uvec2 px, Surface q, uint first, uint end, inout uint tests, out
         float tmax = 1.0;  // the segment ends at its light point
         uint hit;
         // HVK_SKIP_ENCLOSURE: frame.counts.y is 0 unless the host proved the skip exact.
+#ifdef HVK_ACCEL_RECEIVER_SKIP
+        g_receiver_sphere = receiver != NO_SPHERE && receiver_clear(q, x) ? receiver : NO_SPHERE;
+#endif
         uint before = g_box_tests;
         bool blocks = trace(q.o, d, ANY_HIT, true, tmax, hit, tests);
         count_walk(before);

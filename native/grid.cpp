@@ -1,6 +1,7 @@
 #include "grid.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 
@@ -15,6 +16,18 @@ constexpr double kRegisterSlack = 1e-3;  // of a cell: how far a rounded DDA ste
 constexpr double kBoundsPad = 1e-4;      // of the grid's extent, so no sphere touches its faces
 
 double sphere_coord(const Object& o, int a) { return a == 0 ? o.sphere.x : a == 1 ? o.sphere.y : o.sphere.z; }
+
+// Whether no two objects (the enclosure too) have spheres the shader's vec4 == finds equal, so a
+// sphere names its object (the receiver skip, accel_grid.glsl). Compared as floats: -0 == 0.
+bool spheres_distinct(const std::vector<Object>& objects) {
+    std::vector<std::array<float, 4>> keys(objects.size());
+    for (size_t k = 0; k < objects.size(); ++k) {
+        const Vec4& s = objects[k].sphere;
+        keys[k] = {s.x + 0.0f, s.y + 0.0f, s.z + 0.0f, s.w + 0.0f};  // + 0.0f turns -0 into +0
+    }
+    std::sort(keys.begin(), keys.end());
+    return std::adjacent_find(keys.begin(), keys.end()) == keys.end();
+}
 }  // namespace
 
 HostGrid build_grid(const std::vector<ShadowTriangle>& triangles, const std::vector<Object>& objects,
@@ -107,7 +120,7 @@ HostGrid build_grid(const std::vector<ShadowTriangle>& triangles, const std::vec
     const size_t references = per_cell[cells];
     const uint32_t reference_base = uint32_t(cells);
     g.records.resize(reference_base + references);
-    g.frame = {lo_f, cs_f, {dims[0], dims[1], dims[2], 0}};
+    g.frame = {lo_f, cs_f, {dims[0], dims[1], dims[2], spheres_distinct(objects) ? 1u : 0u}};
     for (size_t c = 0; c < cells; ++c)
         g.records[c] = {{0, 0, 0, 0}, {reference_base + per_cell[c], per_cell[c + 1] - per_cell[c], 0, 0}};
     std::vector<uint32_t> fill(per_cell.begin(), per_cell.end() - 1);

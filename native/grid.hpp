@@ -36,7 +36,7 @@ struct GridRecipe {
 struct GridFrame {
     Vec4 lo{};         // lower corner (float32, as the cells were registered against it)
     Vec4 cell_size{};  // xyz
-    UVec4 dims{};      // cells along x, y, z
+    UVec4 dims{};      // cells along x, y, z; w: 1 where no two objects' spheres are equal (the receiver skip)
 };
 
 struct GridStats {

@@ -79,12 +79,15 @@ struct BvhThreadEntry {
 static_assert(sizeof(BvhThreadEntry) == 32, "BvhThreadEntry is 2 vec4 in bvh.glsl");
 
 struct TriShading {  // 32 bytes
-    Vec4 normal, albedo;
+    Vec4 normal;     // w: the triangle's receiver tag (receiver_faces.hpp)
+    Vec4 albedo;
 };
 static_assert(sizeof(TriShading) == 32, "TriShading is 2 vec4 in primary.comp");
 
 struct RasterVertex {  // 48 bytes; corners with the same record share one (scene.cpp)
-    Vec4 position, normal, albedo;
+    Vec4 position;
+    Vec4 normal;  // w: the triangle's receiver tag (receiver_faces.hpp)
+    Vec4 albedo;
 };
 static_assert(sizeof(RasterVertex) == 48, "RasterVertex must match raster.vert inputs");
 

@@ -9,6 +9,7 @@
 
 #include "check.hpp"
 #include "enclosure.hpp"
+#include "receiver_faces.hpp"
 
 namespace hvk {
 
@@ -22,20 +23,24 @@ void need_finite_rows(const float* rows, uint32_t count, const char* what) {
             fail(HVK_ERROR_INVALID_ARGUMENT, "triangle " + std::to_string(i / 3) + " has a non-finite " + what);
 }
 
+void set_ulp_origin(float max_abs, SceneBuffers& scene) {
+    const UlpOrigin rule = ulp_origin(max_abs);
+    scene.ulp_origin_threshold = rule.threshold;
+    scene.ulp_origin_offset = rule.offset;
+    // Each coordinate moves by at most HVK_OFFSET_ULPS ulps of the largest: a length of at most twice that.
+    const float top_ulp = std::nextafter(max_abs, std::numeric_limits<float>::infinity()) - max_abs;
+    scene.ulp_origin_reach = 2.0 * HVK_OFFSET_ULPS * double(top_ulp);
+}
+}  // namespace
+
 // The ulp origin rule's absolute fallback (origin.glsl): coordinates below 1/32 of the scene's
 // largest one move by HVK_OFFSET_ULPS ulps of that threshold times n, the offset the ulp rule
 // itself gives there. Both scale with the scene, so a scaled scene gets a scaled offset.
-void set_ulp_origin(float max_abs, SceneBuffers& scene) {
-    constexpr float kOriginUlps = HVK_OFFSET_ULPS;
+UlpOrigin ulp_origin(float max_abs) {
     const float threshold = std::max(max_abs / 32.0f, std::numeric_limits<float>::min());
     const float ulp = std::nextafter(threshold, std::numeric_limits<float>::infinity()) - threshold;
-    scene.ulp_origin_threshold = threshold;
-    scene.ulp_origin_offset = kOriginUlps * ulp;
-    // Each coordinate moves by at most HVK_OFFSET_ULPS ulps of the largest: a length of at most twice that.
-    const float top_ulp = std::nextafter(max_abs, std::numeric_limits<float>::infinity()) - max_abs;
-    scene.ulp_origin_reach = 2.0 * kOriginUlps * double(top_ulp);
+    return {threshold, float(HVK_OFFSET_ULPS) * ulp};
 }
-}  // namespace
 
 std::vector<ShadowTriangle> shadow_triangles(const float* positions, uint32_t count) {
     std::vector<ShadowTriangle> out(count);
@@ -100,21 +105,24 @@ HostScene prepare_scene(const Context& ctx, const float* positions, const float*
     std::unordered_map<std::array<uint32_t, 12>, uint32_t, RecordHash> seen;
     seen.reserve(size_t(triangle_count) * 2);
     float& max_abs = host.max_abs;
+    for (size_t k = 0; k < size_t(triangle_count) * 9; ++k) max_abs = std::max(max_abs, std::fabs(positions[k]));
+    const std::vector<float> receiver_tags = receiver_face_tags(
+        host.triangles, normals, ranges, object_count, ulp_origin(max_abs).threshold, ulp_origin(max_abs).offset);
     for (uint32_t i = 0; i < triangle_count; ++i) {
         const float* p = positions + size_t(i) * 9;
-        for (int k = 0; k < 9; ++k) max_abs = std::max(max_abs, std::fabs(p[k]));
         const float* n = normals + size_t(i) * 3;
         const float* a = albedo + size_t(i) * 3;
         for (int c = 0; c < 3; ++c) {
-            const RasterVertex v{
-                {p[3 * c], p[3 * c + 1], p[3 * c + 2], 1.0f}, {n[0], n[1], n[2], 0.0f}, {a[0], a[1], a[2], 1.0f}};
+            const RasterVertex v{{p[3 * c], p[3 * c + 1], p[3 * c + 2], 1.0f},
+                                 {n[0], n[1], n[2], receiver_tags[i]},
+                                 {a[0], a[1], a[2], 1.0f}};
             std::array<uint32_t, 12> key{};
             std::memcpy(key.data(), &v, sizeof(v));
             const auto [it, fresh] = seen.try_emplace(key, static_cast<uint32_t>(vertices.size()));
             if (fresh) vertices.push_back(v);
             host.corner_vertex[size_t(i) * 3 + c] = it->second;
         }
-        shading[i] = {{n[0], n[1], n[2], 0.0f}, {a[0], a[1], a[2], 1.0f}};
+        shading[i] = {{n[0], n[1], n[2], receiver_tags[i]}, {a[0], a[1], a[2], 1.0f}};
     }
     std::vector<Object>& objects = host.objects;
     objects.resize(object_count);

@@ -80,6 +80,12 @@ RayTriangles ray_triangles(const SceneBuffers& scene, uint32_t accel);
 std::vector<ShadowTriangle> shadow_triangles(const float* positions, uint32_t count);
 
 // A scene checked and laid out on the host, not yet on the device.
+// The ulp origin rule's fallback below `threshold` (|coordinate|): a move of `offset` times n.
+struct UlpOrigin {
+    float threshold = 0, offset = 0;
+};
+UlpOrigin ulp_origin(float max_abs);
+
 struct HostScene {
     std::vector<ShadowTriangle> triangles;
     std::vector<RasterVertex> vertices;   // distinct records

@@ -11,7 +11,8 @@
 //     two ends are strictly inside a convex enclosure cannot cross its faces.
 //   bool geometry_misses_cone(LightCone k)
 //     true only when no triangle can meet the cone (lit.glsl); false whenever it cannot tell.
-// and ACCEL_HAS_BOUNDS: whether it has bounds to test a cone against at all.
+// and ACCEL_HAS_BOUNDS: whether it has bounds to test a cone against at all. A mode that can leave
+// out the receiver's own object defines HVK_ACCEL_RECEIVER_SKIP (shadow.comp receiver_clear).
 #include "hvk_constants.h"
 #ifndef HVK_VARIANT_ACCEL
 #error "compile with -DHVK_VARIANT_ACCEL=<HVK_ACCEL_* value>"

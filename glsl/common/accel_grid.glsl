@@ -19,6 +19,15 @@ vec4 grid_sphere(uint i) { return texelFetch(grid_texels, int(2u * i)); }
 uvec2 grid_range(uint i) { return floatBitsToUint(texelFetch(grid_texels, int(2u * i + 1u)).xy); }
 
 const bool ACCEL_HAS_BOUNDS = true;
+// The receiver skip (shadow.comp receiver_clear): the next trace() leaves out the object of this
+// sphere, NO_SPHERE for none. The host lists it only where no two objects' spheres are the same
+// (frame.grid_dims.w), so a sphere names one object, and a reference's sphere is its record's.
+#define HVK_ACCEL_RECEIVER_SKIP
+const vec4 NO_SPHERE = vec4(0.0, 0.0, 0.0, -1.0);  // no sphere has radius -1
+vec4 g_receiver_sphere = NO_SPHERE;
+vec4 receiver_sphere(uint object) {
+    return object > 0u && frame.grid_dims.w != 0u ? objects[object - 1u].sphere : NO_SPHERE;
+}
 
 bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, out uint hit_tri, inout uint tests) {
     bool found = false;
@@ -47,8 +56,10 @@ bool trace(vec3 o, vec3 d, bool any_hit, bool skip_enclosure, inout float tmax, 
         uvec2 cell = grid_range(uint(c.x + dims.x * (c.y + dims.y * c.z)));
         uint i;
         for (i = cell.x; i < cell.x + cell.y; ++i) {
+            vec4 sphere = grid_sphere(i);
+            if (sphere == g_receiver_sphere) continue;  // the receiver skip
             if (COUNT_TESTS) g_box_tests++;
-            if (!hit_sphere(o, d, grid_sphere(i), tmax)) continue;
+            if (!hit_sphere(o, d, sphere, tmax)) continue;
             uvec2 tri = grid_range(i);
             if (test_range(r, tri.x, tri.y, any_hit, tmax, hit_tri, found, tests)) return true;
         }

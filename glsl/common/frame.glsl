@@ -24,7 +24,7 @@ struct FrameParams {
                         // normal offset in texel footprints
     vec4 grid_lo;       // --accel grid (0 otherwise; native/grid.hpp GridFrame): xyz lower corner
     vec4 grid_cell;     // xyz a cell's size
-    uvec4 grid_dims;    // xyz cells along each axis
+    uvec4 grid_dims;    // xyz cells along each axis, w 1 where no two objects' spheres are equal
 };
 
 layout(set = 0, binding = HVK_BINDING_FRAME, std140) uniform Frame { FrameParams frame; };
