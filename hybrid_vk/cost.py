@@ -28,6 +28,10 @@ from .scene import Scene
 NS_PER_SCENE_TRIANGLE_NONE = 4.09
 NS_PER_SPHERE_TEST = 1.848
 SPHERES_FIXED_NS = 78.05
+# Builds shorter than this are fixed costs more than per-triangle ones, and too short to sway a
+# choice: the fit of a build's per-triangle cost and its check (tests/device/test_cost.py) use the
+# longer ones where a mode has any.
+BUILD_FIT_MIN_MS = 10.0
 
 
 @dataclass(frozen=True)
@@ -58,12 +62,12 @@ class StructureModel:
 
 # The modes with a structure, as scripts/fit_cost_model.py prints them.
 STRUCTURES: dict[str, StructureModel] = {
-    "bvh": StructureModel(log_ns=(-0.00687511, 0.180246, -1.12666, 5.0371), triangle_range=(24, 472392),
-                          build_ns_per_triangle=575.5),
+    "bvh": StructureModel(log_ns=(-0.00742591, 0.190101, -1.153, 5.30693), triangle_range=(24, 472392),
+                          build_ns_per_triangle=860.0),
     "rayquery": StructureModel(log_ns=(0.000561401, -0.0411204, 0.911135, 1.34344), triangle_range=(24, 472392),
-                               build_ns_per_triangle=161.3),
-    "grid": StructureModel(log_ns=(-0.00104816, 0.0258951, 0.0237039, 2.95001), triangle_range=(24, 472392),
-                           build_ns_per_triangle=45.42),
+                               build_ns_per_triangle=160.6),
+    "grid": StructureModel(log_ns=(-0.00170734, 0.0388457, -0.0465332, 3.24433), triangle_range=(24, 472392),
+                           build_ns_per_triangle=74.72),
 }  # fmt: skip
 
 

@@ -10,7 +10,8 @@ rayquery (the driver's structures, where the device has ray queries) and of grid
 squares: none linear in the triangle count, spheres linear in the object count, bvh, rayquery and
 grid a cubic in log-log (the log of the per-ray cost against the log of the triangle count; bundle traversal makes
 bvh's curve flat, then steep, then flat again, which no power law follows), their builds linear in
-the triangle count (relative error). The script prints the constants to paste into cost.py;
+the triangle count (relative error, over the builds longer than cost.BUILD_FIT_MIN_MS where a mode
+has any). The script prints the constants to paste into cost.py;
 tests/device/test_cost.py checks cost.py's predictions against every committed row.
 """
 
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid_vk.cost import StructureModel
+from hybrid_vk.cost import BUILD_FIT_MIN_MS, StructureModel
 from hybrid_vk.frame import frame_config, upload
 from hybrid_vk.native import Renderer, build_bvh
 from hybrid_vk.provenance import source_commit, utc_now
@@ -99,7 +100,8 @@ def fit(rows: list[dict[str, object]]) -> dict[str, float | StructureModel]:
             continue
         m, ns = series(accel, "triangles")
         coeffs = np.polyfit(np.log(m - ROOM), np.log(ns), LOG_DEGREE)
-        sel = [row for row in rows if row["accel"] == accel and float(row["build_ms"]) > 0]  # type: ignore[arg-type]
+        built = [row for row in rows if row["accel"] == accel and float(row["build_ms"]) > 0]  # type: ignore[arg-type]
+        sel = [row for row in built if float(row["build_ms"]) > BUILD_FIT_MIN_MS] or built  # type: ignore[arg-type]
         tris = np.array([float(row["triangles"]) - ROOM for row in sel])  # type: ignore[arg-type]
         build = np.array([float(row["build_ms"]) * 1e6 for row in sel])  # type: ignore[arg-type]
         ratio = tris / build  # least squares of the relative error, so the large builds do not rule alone

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from hybrid_vk.cost import STRUCTURES, choose_accel, predicted_ms
+from hybrid_vk.cost import BUILD_FIT_MIN_MS, STRUCTURES, choose_accel, predicted_ms
 from hybrid_vk.frame import upload
 from hybrid_vk.native import Renderer
 from hybrid_vk.options import RayOptions
@@ -35,7 +35,7 @@ def test_model_matches_its_calibration_runs(row: dict[str, str]) -> None:
     if mode in STRUCTURES:
         build = STRUCTURES[mode].build_ms(scene.triangle_count - scene.enclosure_triangles)
         predicted -= build
-        if float(row["build_ms"]) > 10.0:
+        if float(row["build_ms"]) > BUILD_FIT_MIN_MS:
             assert build == pytest.approx(float(row["build_ms"]), rel=0.25)
     assert predicted == pytest.approx(measured, rel=0.25)
 
@@ -64,7 +64,8 @@ def test_choice_is_the_cheapest(renderer: Renderer, step: int, cheapest: str) ->
         assert mode == min(costs, key=lambda m: costs[m])
     assert all(m in note for m in costs) and f"-> {mode} (" in note
     # On lavapipe even the 36-triangle scene wants the BVH (measured 2.3x the cull at step 1), and
-    # the grid wins from step 7 (results/grid-vs-bvh.csv: 0.85x the BVH's pass at step 7, 0.64x at 10).
+    # the grid wins from step 6 (results/grid-vs-bvh-receiver-skip.csv: 0.65x the BVH's pass at step 7,
+    # 0.52x at 10, 1.19x at 5).
     assert mode == cheapest
 
 
