@@ -16,7 +16,7 @@ layout(set = 0, binding = HVK_BINDING_POSITION, rgba32f) uniform writeonly image
 layout(set = 0, binding = HVK_BINDING_NORMAL, rgba32f) uniform writeonly image2D g_normal;
 layout(set = 0, binding = HVK_BINDING_PHONG, rgba32f) uniform writeonly image2D g_phong;
 layout(set = 0, binding = HVK_BINDING_AMBIENT, rgba32f) uniform writeonly image2D g_ambient;
-// Per-triangle shading record: [0] geometric normal (w: its receiver tag), [1] albedo (native/layouts.hpp TriShading).
+// Per-triangle shading record: [0] geometric normal, [1] albedo (native/layouts.hpp TriShading).
 layout(set = 0, binding = HVK_BINDING_TRI_SHADING, std430) readonly buffer TriShading { vec4 tri_shading[]; };
 #if HVK_VARIANT_ACCEL >= 2  // HVK_ACCEL_BVH, _RAYQUERY, _GRID: hits name triangles in the structure's order
 layout(set = 0, binding = HVK_BINDING_BVH_IDS, std430) readonly buffer BvhIds { uint bvh_ids[]; };
@@ -43,11 +43,12 @@ void main() {
 #if HVK_VARIANT_ACCEL >= 2
     hit = bvh_ids[hit];  // the structure's order -> scene order
 #endif
-    vec4 record = tri_shading[2u * hit];
-    vec3 n = facing_normal(record.xyz, p);
+    vec3 n = facing_normal(tri_shading[2u * hit].xyz, p);
     vec3 albedo = tri_shading[2u * hit + 1u].xyz;
     imageStore(g_position, ip, vec4(p, 1.0));
-    imageStore(g_normal, ip, vec4(n, receiver_object(record.w, record.xyz, n)));
+    // normal.w 0: no receiver skip (shadow.comp receiver_clear; its premise was measured on the
+    // raster pass's positions, where a ray's hit point strays with the eye's distance)
+    imageStore(g_normal, ip, vec4(n, 0.0));
     imageStore(g_phong, ip, vec4(phong(p, n, albedo), 1.0));
     imageStore(g_ambient, ip, vec4(frame.shading.x * albedo, 1.0));
 }

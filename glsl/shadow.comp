@@ -92,7 +92,8 @@ const bool BUNDLES = false;
 #endif
 
 // A pixel's surface point p (hit: there is one), its normal n and its rays' origin o; `object`:
-// k + 1 where object k lies wholly behind the plane of p's triangle as n faces (raster.frag), else 0.
+// k + 1 where object k lies wholly behind the plane of p's triangle as n faces (raster.frag), else 0
+// (and always 0 with primary rays: primary.comp).
 struct Surface {
     vec3 p, n, o;
     bool hit;
@@ -112,18 +113,24 @@ Surface surface_at(ivec2 ip) {
 }
 
 // The receiver skip (HVK_ACCEL_RECEIVER_SKIP): the ray to light point x may leave out the receiver's
-// own object where the segment lies wholly in front of the plane of the receiver's triangle, which
-// that object lies behind to within a quarter of the least push the ulp rule gives the triangle
-// (native/receiver_faces.hpp): then no triangle of it meets the segment. The push moves the origin
-// in front of the plane by o - p along n, several times the G-buffer p's own distance from it
-// (origin.glsl), so o clears the margin; x clears it where it lies twice the push in front of p.
-// With the ulp rule, whose push the host bounded, and the watertight test alone: it reports no hit
-// on a triangle the segment misses, where Moller-Trumbore's rounding near an edge can (its
-// self-hits are what `hybridvk stability` measures).
+// own object where the segment lies wholly in front of the receiver's plane (along its normal n)
+// by more than that object's corners may (native/receiver_faces.hpp: 1/HVK_RECEIVER_MARGIN_DIVISOR
+// of the least push the ulp rule gives the triangle): then no triangle of the object meets the
+// segment. The premise is the origin rule's own: its push o - p is several times the G-buffer p's
+// distance from its triangle (origin.glsl, measured on the raster pass's G-buffer, so primary.comp
+// names no object). So o clears the margin, and x does where it lies HVK_RECEIVER_LIGHT_PUSHES
+// pushes in front of p, past the rounding of x - p and of the dot product. The gap left between
+// the segment and the object is then most of a push, many ulps of the receiver's coordinates,
+// where the watertight test's rounding of an object corner's distance is about one ulp of it. With
+// the ulp rule, whose push the host bounded, and the watertight test alone (Moller-Trumbore's
+// self-hits near edges are what `hybridvk stability` measures).
 const bool RECEIVER_SKIP = INTERSECT == INTERSECT_WATERTIGHT && ORIGIN == ORIGIN_ULP;
+const float ROUNDING = 2.0e-6;  // of |n| |x - p|: 4 ulps of the subtraction and the dot product, with margin
 bool receiver_clear(Surface q, vec3 x) {
     float push = dot(q.n, q.o - q.p);
-    return push > 0.0 && dot(q.n, x - q.p) > 2.0 * push;
+    vec3 to_x = x - q.p;
+    return push > 0.0 &&
+           dot(q.n, to_x) > float(HVK_RECEIVER_LIGHT_PUSHES) * push + ROUNDING * length(q.n) * length(to_x);
 }
 
 const uint PIXEL_CASTS = 0u;    // rays to cast

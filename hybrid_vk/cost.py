@@ -28,9 +28,9 @@ from .scene import Scene
 NS_PER_SCENE_TRIANGLE_NONE = 4.09
 NS_PER_SPHERE_TEST = 1.848
 SPHERES_FIXED_NS = 78.05
-# Builds shorter than this are fixed costs more than per-triangle ones, and too short to sway a
-# choice: the fit of a build's per-triangle cost and its check (tests/device/test_cost.py) use the
-# longer ones where a mode has any.
+# Builds shorter than this are mostly fixed cost and too short to sway a choice: the fit of a
+# build's per-triangle cost and its check (tests/device/test_cost.py) use the longer ones where a
+# mode has any.
 BUILD_FIT_MIN_MS = 10.0
 
 

@@ -4,6 +4,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 #include "light_backfaces.hpp"
 #include "scene.hpp"
@@ -18,12 +19,14 @@ constexpr double kBoundsPad = 1e-4;      // of the grid's extent, so no sphere t
 double sphere_coord(const Object& o, int a) { return a == 0 ? o.sphere.x : a == 1 ? o.sphere.y : o.sphere.z; }
 
 // Whether no two objects (the enclosure too) have spheres the shader's vec4 == finds equal, so a
-// sphere names its object (the receiver skip, accel_grid.glsl). Compared as floats: -0 == 0.
+// sphere names its object (the receiver skip, accel_grid.glsl). Compared as floats, with -0 as 0
+// and denormals flushed to 0, as a device that flushes them would see them.
+float comparable(float v) { return std::fabs(v) < std::numeric_limits<float>::min() ? 0.0f : v; }
 bool spheres_distinct(const std::vector<Object>& objects) {
     std::vector<std::array<float, 4>> keys(objects.size());
     for (size_t k = 0; k < objects.size(); ++k) {
         const Vec4& s = objects[k].sphere;
-        keys[k] = {s.x + 0.0f, s.y + 0.0f, s.z + 0.0f, s.w + 0.0f};  // + 0.0f turns -0 into +0
+        keys[k] = {comparable(s.x), comparable(s.y), comparable(s.z), comparable(s.w)};
     }
     std::sort(keys.begin(), keys.end());
     return std::adjacent_find(keys.begin(), keys.end()) == keys.end();

@@ -79,8 +79,7 @@ struct BvhThreadEntry {
 static_assert(sizeof(BvhThreadEntry) == 32, "BvhThreadEntry is 2 vec4 in bvh.glsl");
 
 struct TriShading {  // 32 bytes
-    Vec4 normal;     // w: the triangle's receiver tag (receiver_faces.hpp)
-    Vec4 albedo;
+    Vec4 normal, albedo;
 };
 static_assert(sizeof(TriShading) == 32, "TriShading is 2 vec4 in primary.comp");
 

@@ -106,8 +106,9 @@ HostScene prepare_scene(const Context& ctx, const float* positions, const float*
     seen.reserve(size_t(triangle_count) * 2);
     float& max_abs = host.max_abs;
     for (size_t k = 0; k < size_t(triangle_count) * 9; ++k) max_abs = std::max(max_abs, std::fabs(positions[k]));
-    const std::vector<float> receiver_tags = receiver_face_tags(
-        host.triangles, normals, ranges, object_count, ulp_origin(max_abs).threshold, ulp_origin(max_abs).offset);
+    const UlpOrigin rule = ulp_origin(max_abs);
+    const std::vector<float> receiver_tags =
+        receiver_face_tags(host.triangles, normals, ranges, object_count, rule.threshold, rule.offset);
     for (uint32_t i = 0; i < triangle_count; ++i) {
         const float* p = positions + size_t(i) * 9;
         const float* n = normals + size_t(i) * 3;
@@ -122,7 +123,7 @@ HostScene prepare_scene(const Context& ctx, const float* positions, const float*
             if (fresh) vertices.push_back(v);
             host.corner_vertex[size_t(i) * 3 + c] = it->second;
         }
-        shading[i] = {{n[0], n[1], n[2], receiver_tags[i]}, {a[0], a[1], a[2], 1.0f}};
+        shading[i] = {{n[0], n[1], n[2], 0.0f}, {a[0], a[1], a[2], 1.0f}};
     }
     std::vector<Object>& objects = host.objects;
     objects.resize(object_count);

@@ -79,13 +79,13 @@ RayTriangles ray_triangles(const SceneBuffers& scene, uint32_t accel);
 // naming its triangle.
 std::vector<ShadowTriangle> shadow_triangles(const float* positions, uint32_t count);
 
-// A scene checked and laid out on the host, not yet on the device.
 // The ulp origin rule's fallback below `threshold` (|coordinate|): a move of `offset` times n.
 struct UlpOrigin {
     float threshold = 0, offset = 0;
 };
 UlpOrigin ulp_origin(float max_abs);
 
+// A scene checked and laid out on the host, not yet on the device.
 struct HostScene {
     std::vector<ShadowTriangle> triangles;
     std::vector<RasterVertex> vertices;   // distinct records

@@ -18,6 +18,7 @@ vec3 facing_normal(vec3 n, vec3 p) { return dot(n, frame.eye.xyz - p) < 0.0 ? -n
 // The G-buffer normal's w, for the receiver skip (shadow.comp): k + 1 where object k lies wholly
 // behind the triangle's plane as the facing normal n faces, else 0. `tag` is the triangle's
 // (native/receiver_faces.hpp): its sign says on which side of the record's normal the object lies.
+// The raster pass's alone (primary.comp writes 0).
 float receiver_object(float tag, vec3 record_normal, vec3 n) {
     bool flipped = n != record_normal;
     return (tag > 0.0) != flipped ? abs(tag) : 0.0;

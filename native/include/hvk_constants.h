@@ -47,6 +47,11 @@
 #define HVK_ORIGIN_ULP 1u   /* p moved by ulps of itself along n (Waechter-Binder), absolute near 0 */
 #define HVK_ORIGIN_COUNT 2u
 #define HVK_OFFSET_ULPS 256 /* the ulp rule: ulps per unit of normal (Waechter & Binder; glsl/common/origin.glsl) */
+/* The receiver skip's proof (native/receiver_faces.hpp, glsl/shadow.comp receiver_clear): an object's
+   corners may lie up to 1/HVK_RECEIVER_MARGIN_DIVISOR of the ulp rule's least push in front of its
+   receiver's plane, and a light point must lie HVK_RECEIVER_LIGHT_PUSHES pushes in front of p. */
+#define HVK_RECEIVER_MARGIN_DIVISOR 4
+#define HVK_RECEIVER_LIGHT_PUSHES 2
 
 /* hvk_config.bvh_node_fetch and .triangle_fetch: where the shader reads nodes / triangle corners. */
 #define HVK_FETCH_STORAGE 0u /* storage buffer */
@@ -150,7 +155,7 @@
 #define HVK_BINDING_DENOISED 21    /* r32f image: the denoised shadow factor the composite reads (denoise on) */
 #define HVK_BINDING_DENOISE_A 22   /* rgba32f image: the denoiser's intermediate results */
 #define HVK_BINDING_DENOISE_B 23   /* rgba32f image: the same, the other of a ping-pong pair */
-#define HVK_BINDING_GRID_TEXELS 24 /* uniform texel buffer: the grid's header, cells and references (--accel grid) */
+#define HVK_BINDING_GRID_TEXELS 24 /* uniform texel buffer: the grid's cells and references (--accel grid) */
 #define HVK_BINDING_COUNT 25
 
 /* Specialization constant ids of the ray passes (glsl/common/spec.glsl). */

@@ -64,8 +64,8 @@ def test_choice_is_the_cheapest(renderer: Renderer, step: int, cheapest: str) ->
         assert mode == min(costs, key=lambda m: costs[m])
     assert all(m in note for m in costs) and f"-> {mode} (" in note
     # On lavapipe even the 36-triangle scene wants the BVH (measured 2.3x the cull at step 1), and
-    # the grid wins from step 6 (results/grid-vs-bvh-receiver-skip.csv: 0.65x the BVH's pass at step 7,
-    # 0.52x at 10, 1.19x at 5).
+    # the grid wins from step 6 (results/cost-model.csv: 102.7 against 112.3 ms at step 6; 0.65x the
+    # BVH's pass at step 7 and 1.19x at 5 in results/grid-vs-bvh-receiver-skip.csv).
     assert mode == cheapest
 
 

@@ -1,14 +1,15 @@
 """The receiver skip (--accel grid; native/receiver_faces.hpp, shadow.comp receiver_clear): a shadow
 ray leaves out its receiver's own object where the receiver's triangle is a supporting plane of that
-object seen from its free side. The G-buffer's normal.w names that object (k + 1), 0 where the
-proof fails; the answers stay the BVH's per-ray walk's (test_grid.py checks every mode), here also
-where an object shadows itself."""
+object seen from its free side. The raster pass's G-buffer names that object in normal.w (k + 1), 0
+where the proof fails (primary rays name none); the answers stay the BVH's per-ray walk's
+(test_grid.py checks every mode), here also where an object shadows itself."""
 
 from __future__ import annotations
 
 import dataclasses
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 from hybrid_vk.frame import frame_config, upload
@@ -16,9 +17,10 @@ from hybrid_vk.native import Renderer
 from hybrid_vk.scene import Scene, thesis_scene
 
 WIDTH, HEIGHT = 96, 72
+Mask = npt.NDArray[np.bool_]
 
 
-def _receivers(r: Renderer, scene: Scene, primary: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _receivers(r: Renderer, scene: Scene, primary: str) -> tuple[Mask, npt.NDArray[np.float32], npt.NDArray[np.int64]]:
     """(surface mask, the object number in normal.w, the box each surface pixel lies on: k + 1, 0 for
     the room, whose walls alone have axis-aligned normals: the boxes are randomly rotated)."""
     upload(r, scene)
@@ -35,16 +37,22 @@ def _receivers(r: Renderer, scene: Scene, primary: str) -> tuple[np.ndarray, np.
     return surface, normal[..., 3], box
 
 
-@pytest.mark.parametrize("primary", ["raster", "ray"])
-def test_gbuffer_names_each_convex_receivers_object(renderer: Renderer, primary: str) -> None:
+def test_gbuffer_names_each_convex_receivers_object(renderer: Renderer) -> None:
     """Every box is convex and seen from outside: each box pixel names its own box; the room, seen
     from inside, names nothing (its other walls lie in front of every wall)."""
-    surface, named, box = _receivers(renderer, thesis_scene(3), primary)
+    surface, named, box = _receivers(renderer, thesis_scene(3), "raster")
     on_box = surface & (box > 0)
     assert on_box.sum() > 100 and (surface & (box == 0)).sum() > 100
     assert (named[on_box] == box[on_box]).all()
     assert (named[surface & (box == 0)] == 0).all()
     assert (named[~surface] == 0).all()
+
+
+def test_primary_rays_name_no_receiver(renderer: Renderer) -> None:
+    """The skip's premise (the G-buffer position within a fraction of the origin push of its
+    triangle) was measured on the raster pass: primary rays' G-buffer names nothing."""
+    surface, named, _ = _receivers(renderer, thesis_scene(3), "ray")
+    assert surface.sum() > 100 and (named == 0).all()
 
 
 def _stacked_object_scene() -> Scene:
