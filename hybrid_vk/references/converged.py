@@ -486,7 +486,7 @@ def _key(
     h.update(f"converged {CODE_VERSION} {scene.digest()} {scene.enclosure_triangles} {scene.closed}".encode())
     h.update(f" {center.tolist()} {radius!r} {samples} {seed} {position.shape}".encode())
     h.update(np.ascontiguousarray(position).tobytes())
-    h.update(np.ascontiguousarray(normal[..., :3]).tobytes())  # w: the raster pass's receiver object, unread here
+    h.update(np.ascontiguousarray(normal).tobytes())
     return h.hexdigest()[:24]
 
 
