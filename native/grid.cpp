@@ -92,16 +92,16 @@ HostGrid build_grid(const std::vector<ShadowTriangle>& triangles, const std::vec
     const double cell = std::cbrt(volume / (kCellsPerObject * double(std::max<size_t>(listed, 1))));
     const uint32_t axis_cap = uint32_t(4.0 * std::cbrt(double(std::max<size_t>(listed, 1)))) + 1;
     std::array<double, 3> cs{};
+    std::array<uint32_t, 3> dims{};
     for (int a = 0; a < 3; ++a) {
         const double n = std::ceil(size[a] / cell);
-        g.stats.dims[a] = listed == 0 ? 1u : uint32_t(std::clamp(n, 1.0, double(axis_cap)));
-        cs[a] = size[a] / g.stats.dims[a];
+        dims[a] = listed == 0 ? 1u : uint32_t(std::clamp(n, 1.0, double(axis_cap)));
+        cs[a] = size[a] / dims[a];
     }
     // Float32 corner and cell size, as the shader reads them, and the cells from those.
     const Vec4 lo_f{float(lo[0]), float(lo[1]), float(lo[2]), 0};
     const Vec4 cs_f{float(cs[0]), float(cs[1]), float(cs[2]), 0};
     const std::array<double, 3> lo_d{lo_f.x, lo_f.y, lo_f.z}, cs_d{cs_f.x, cs_f.y, cs_f.z};
-    const std::array<uint32_t, 3> dims = g.stats.dims;
     const size_t cells = size_t(dims[0]) * dims[1] * dims[2];
     std::vector<uint32_t> per_cell(cells + 1, 0);
     auto cell_span = [&](const Object& o, int a, int& c0, int& c1) {

@@ -40,7 +40,6 @@ struct GridFrame {
 };
 
 struct GridStats {
-    std::array<uint32_t, 3> dims{};
     uint32_t cells = 0;
     uint32_t references = 0;       // object entries over all cells
     uint32_t light_backfaces = 0;  // faces the light-backface skip leaves out of the references' runs
